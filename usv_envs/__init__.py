@@ -1,0 +1,26 @@
+"""usv_envs: formation control of underactuated surface vessels as PettingZoo/Gymnasium envs."""
+
+from usv_envs.formation_sim import FormationSim, SimConfig, default_offsets
+from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
+from usv_envs.paths import Path, line_path, make_path, paper_path, uturn_path, waypoint_path
+from usv_envs.sea import SeaParams, sea_params
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ControllerParams",
+    "FormationSim",
+    "Path",
+    "SeaParams",
+    "SimConfig",
+    "VesselParams",
+    "controller_params",
+    "default_offsets",
+    "line_path",
+    "make_path",
+    "model_pair",
+    "paper_path",
+    "sea_params",
+    "uturn_path",
+    "waypoint_path",
+]

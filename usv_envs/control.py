@@ -1,0 +1,157 @@
+"""The paper's reference controller for one vessel: LOS guidance, disturbance observer,
+surge law (eq. 23) and the corrected heading law (eq. 18, C10), SPEC Sec. 4-8.
+
+:func:`reference_control` is compiled and inlined into the closed-loop kernel; it is the only
+implementation of the laws, used by the reproduction, by residual mode and by the baseline
+policies alike.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from usv_envs.dynamics import damping
+from usv_envs.guidance import analytic_rd, frenet_errors, los_heading, path_parameter_rate
+from usv_envs.observer import observer_estimate
+from usv_envs.params import ControllerParams, VesselParams
+from usv_envs.paths import wrap
+
+RD_ANALYTIC, RD_PREFILTER, RD_NUMERICAL = 0, 1, 2
+HEADING_CORRECTED, HEADING_PRINTED = 0, 1
+
+# Fields of the controller output vector written by :func:`reference_control`.
+CTRL_FIELDS = (
+    "tau_u",  # reference surge force, saturated [N]
+    "tau_r",  # reference yaw moment, saturated [N m]
+    "filt_dot0",  # held derivatives of the r_d filter states
+    "filt_dot1",
+    "x_e",  # along-track error [m]
+    "y_e",  # cross-track error [m], > 0 left of the path
+    "chi_e",  # course error chi - chi_d [rad]
+    "psi_d",  # LOS desired heading [rad]
+    "psi_t",  # heading error wrap(psi - psi_ref) [rad]
+    "r_d",  # desired yaw rate [rad/s]
+    "theta_dot",  # path-parameter rate [m/s]
+    "tau_hat_u",  # observer estimate [N]
+    "tau_hat_v",  # [N]
+    "tau_hat_r",  # [N m]
+    "u_d",  # surge set point [m/s]
+    "chi_d",  # path tangent heading [rad]
+    "kappa",  # path curvature at theta [1/m]
+    # Filled by the simulator (they need the leader's state):
+    "form_x",  # formation error vector against the leader's structure point, earth frame [m]
+    "form_y",  # [m]
+)
+N_CTRL = len(CTRL_FIELDS)
+C = {name: i for i, name in enumerate(CTRL_FIELDS)}
+
+
+@njit(cache=True, inline="always")
+def _clip(value: float, limit: float) -> float:
+    return min(max(value, -limit), limit)
+
+
+@njit(cache=True)
+def reference_control(
+    m: VesselParams,
+    g: ControllerParams,
+    x: float, y: float, psi: float, u: float, v: float, r: float,
+    mu0: float, mu1: float, mu2: float,
+    filt0: float, filt1: float,
+    x_d: float, y_d: float, chi_d: float, kappa: float, speed_factor: float,
+    u_d: float,
+    out,
+) -> None:
+    """Evaluate the reference controller at one vessel state; write CTRL_FIELDS into ``out``.
+
+    Args:
+        m: the controller's nominal model (hats).
+        g: gains and options.
+        x, y, psi, u, v, r: vessel state [m, m, rad, m/s, m/s, rad/s].
+        mu0..mu2: observer states [N, N, N m].
+        filt0, filt1: r_d filter states (analytic: z [rad/s]; prefilter: psi_f [rad], psi_f_dot
+            [rad/s]; numerical: filtered psi_d [rad], filtered r_d [rad/s]).
+        x_d, y_d, chi_d, kappa, speed_factor: the vessel's path point at its theta.
+        u_d: surge set point [m/s].
+        out: float array of length N_CTRL.
+    """
+    x_e, y_e = frenet_errors(x, y, x_d, y_d, chi_d)
+    speed2 = u * u + v * v
+    speed = math.sqrt(speed2)
+    beta = math.atan2(v, u) if speed > 1e-9 else 0.0
+    chi_e = wrap(psi + beta - chi_d)
+    theta_dot = path_parameter_rate(speed, chi_e, x_e, g.k_x, speed_factor)
+    chi_d_dot = kappa * theta_dot
+    psi_d = los_heading(chi_d, y_e, beta, g.delta)
+    if g.observer:
+        h0, h1, h2 = observer_estimate(m, g, mu0, mu1, mu2, u, v, r)
+    else:
+        h0, h1, h2 = 0.0, 0.0, 0.0
+    d1, d2, d3 = damping(m, u, v, r)
+
+    # Surge law, eq. (23) with u_d_dot = 0.
+    tau_u = _clip(m.m11 * (-g.k_u * (u - u_d)) - m.m22 * v * r + d1 * u - h0, g.max_thrust)
+
+    # beta_dot from the nominal model's accelerations (SPEC Sec. 8 A).
+    du = (m.m22 * v * r - d1 * u + tau_u + h0) / m.m11
+    dv = (-m.m11 * u * r - d2 * v + h1) / m.m22
+    beta_dot = (u * dv - v * du) / speed2 if speed2 > 1e-9 else 0.0
+    y_e_dot = speed * math.sin(chi_e) - x_e * chi_d_dot
+
+    psi_ref = psi_d
+    if g.rd_source == RD_PREFILTER:
+        r_d = filt1
+        r_d_dot = g.w_f * g.w_f * wrap(psi_d - filt0) - 2.0 * g.w_f * filt1
+        psi_ref = filt0
+        fd0, fd1 = filt1, r_d_dot
+    elif g.rd_source == RD_NUMERICAL:
+        r_d = wrap(psi_d - filt0) / g.t_num
+        r_d_dot = (r_d - filt1) / g.t_num
+        fd0, fd1 = r_d, r_d_dot
+    else:
+        r_d = analytic_rd(chi_d_dot, y_e, y_e_dot, beta_dot, g.delta)
+        r_d_dot = (r_d - filt0) / g.t_f
+        fd0, fd1 = r_d_dot, 0.0
+
+    psi_t = wrap(psi - psi_ref)
+    r_t = r - r_d
+    if g.surface_bound > 0.0:
+        s_surf = r_t + g.lam * g.surface_bound * math.tanh(psi_t / g.surface_bound)
+    else:
+        s_surf = r_t + g.lam * psi_t
+    feedback = r_d_dot - g.lam * r_t - g.k_tr * s_surf  # desired r_dot [rad/s^2]
+    if g.heading_law == HEADING_PRINTED:
+        tau_r = -m.m33 * ((m.m11 - m.m22) / m.m33 * u * v - d3 / m.m33 * r + h2) + feedback
+    else:
+        tau_r = -(m.m11 - m.m22) * u * v + d3 * r - h2 + m.m33 * feedback
+    tau_r = _clip(tau_r, g.max_torque)
+
+    out[0] = tau_u
+    out[1] = tau_r
+    out[2] = fd0
+    out[3] = fd1
+    out[4] = x_e
+    out[5] = y_e
+    out[6] = chi_e
+    out[7] = psi_d
+    out[8] = psi_t
+    out[9] = r_d
+    out[10] = theta_dot
+    out[11] = h0
+    out[12] = h1
+    out[13] = h2
+    out[14] = u_d
+    out[15] = chi_d
+    out[16] = kappa
+
+
+@njit(cache=True, inline="always")
+def initial_filter_states(g: ControllerParams, out) -> tuple[float, float]:
+    """r_d filter states that start the filters at rest on the first evaluation ``out``."""
+    if g.rd_source == RD_PREFILTER:
+        return out[7], 0.0  # psi_f = psi_d, psi_f_dot = 0
+    if g.rd_source == RD_NUMERICAL:
+        return out[7], 0.0  # filtered psi_d = psi_d, filtered r_d = 0
+    return out[9], 0.0  # z = r_d

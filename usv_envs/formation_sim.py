@@ -1,0 +1,213 @@
+"""FormationSim: a batch of formation simulations (configuration, state and kernel calls).
+
+This is the one simulation object behind every env and the paper reproduction. It owns no
+RNG: callers pass their ``np.random.Generator`` (one per sub-env) to :meth:`reset` and
+:meth:`step`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from usv_envs.control import C, CTRL_FIELDS
+from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
+from usv_envs.paths import Path, paper_path
+from usv_envs.sea import SeaParams, initial_sea_state, sea_params
+from usv_envs.simulator import RECORD_FIELDS, SeaKernelParams, SimState, advance, initialise
+
+PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (29) [m]
+
+
+def default_offsets(n_vessels: int, spacing: float = 100.0) -> tuple[tuple[float, float], ...]:
+    """Line-abreast formation: the leader at 0, followers alternating left/right by ``spacing``.
+
+    For n = 3 this is the paper's (0, 0), (0, 100), (0, -100) [m].
+    """
+    if n_vessels < 1:
+        raise ValueError(f"n_vessels must be >= 1, got {n_vessels}")
+    offsets = [(0.0, 0.0)]
+    for k in range(1, n_vessels):
+        rank = (k + 1) // 2
+        side = 1.0 if k % 2 == 1 else -1.0
+        offsets.append((0.0, side * rank * spacing))
+    return tuple(offsets)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything that defines the simulated system (SI units).
+
+    Attributes:
+        n_vessels: vessels per env; vessel 0 is the formation leader.
+        dt: physics step [s]; the reference controller is sampled every step (SPEC 12b).
+        path: the base path the virtual structure follows.
+        offsets: formation offsets L_i [m], one (x, y) (earth) or (along, left) (path) each.
+        plant: true vessel parameters.
+        model: the controller's and observer's nominal model.
+        gains: reference controller gains and options (incl. offset frame and limits).
+        sea: disturbance parameters (their half step must be dt / 2).
+    """
+
+    n_vessels: int = 3
+    dt: float = 0.05
+    path: Path = field(default_factory=paper_path)
+    offsets: tuple[tuple[float, float], ...] = PAPER_OFFSETS
+    plant: VesselParams = field(default_factory=lambda: model_pair("controller")[0])
+    model: VesselParams = field(default_factory=lambda: model_pair("controller")[1])
+    gains: ControllerParams = field(default_factory=controller_params)
+    sea: SeaParams = field(default_factory=lambda: sea_params(0.05))
+
+    def __post_init__(self) -> None:
+        if self.n_vessels < 1:
+            raise ValueError(f"n_vessels must be >= 1, got {self.n_vessels}")
+        if not (self.dt > 0 and math.isfinite(self.dt)):
+            raise ValueError(f"dt must be positive and finite, got {self.dt}")
+        if len(self.offsets) != self.n_vessels:
+            raise ValueError(f"need {self.n_vessels} formation offsets, got {len(self.offsets)}")
+        if not np.all(np.isfinite(np.asarray(self.offsets, dtype=float))):
+            raise ValueError("formation offsets must be finite")
+        if not math.isclose(self.sea.half_step, 0.5 * self.dt):
+            raise ValueError("sea parameters were discretised for another dt")
+
+    def sea_kernel(self) -> SeaKernelParams:
+        table1 = VesselParams()
+        masses = np.array([table1.m11, table1.m22, table1.m33])
+        s = self.sea
+        return SeaKernelParams(
+            enabled=s.enabled,
+            phi=np.ascontiguousarray(s.phi),
+            chol=np.ascontiguousarray(s.chol),
+            sqrt_q=np.sqrt(np.asarray(s.q, dtype=np.float64)),
+            force_gain=s.scale * masses * np.asarray(s.gain) * s.k_w,
+            force_bias=s.scale * masses * np.asarray(s.bias),
+        )
+
+
+class FormationSim:
+    """``n_envs`` independent formation simulations stepped together.
+
+    Args:
+        config: the simulated system.
+        n_envs: batch size B.
+        max_segments: capacity of the per-env path tables (random paths may differ per env).
+    """
+
+    def __init__(self, config: SimConfig, n_envs: int = 1, max_segments: int | None = None) -> None:
+        self.config = config
+        self.n_envs = int(n_envs)
+        self.n_vessels = config.n_vessels
+        cap = max(config.path.n_segments, max_segments or 0)
+        self.state = SimState.empty(self.n_envs, self.n_vessels, cap)
+        self._sea = config.sea_kernel()
+        self._active = np.ones(self.n_envs, dtype=np.bool_)
+        self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
+        self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, 2, 3, 2))
+        self.paths: list[Path] = [config.path] * self.n_envs
+        for b in range(self.n_envs):
+            self.set_path(b, config.path, config.offsets)
+
+    # ------------------------------------------------------------------ set-up
+    def set_path(self, env: int, path: Path, offsets: Sequence[Sequence[float]] | None = None) -> None:
+        """Give env ``env`` its own path (and optionally formation offsets)."""
+        seg = self.state.segments
+        if path.n_segments > seg.shape[1]:
+            raise ValueError(f"path has {path.n_segments} segments; capacity is {seg.shape[1]}")
+        seg[env] = 0.0
+        seg[env, : path.n_segments] = path.segments
+        self.state.n_segments[env] = path.n_segments
+        self.paths[env] = path
+        if offsets is not None:
+            self.state.offsets[env] = np.asarray(offsets, dtype=np.float64)
+
+    def reset(
+        self,
+        rngs: Sequence[np.random.Generator],
+        eta0: np.ndarray,
+        nu0: np.ndarray,
+        envs: Sequence[int] | None = None,
+        theta0: np.ndarray | None = None,
+    ) -> None:
+        """Place vessels of ``envs`` (all by default) at eta0/nu0 (shape (len(envs), N, 3)).
+
+        theta0 defaults to each vessel's projection onto its own offset path. The sea starts
+        from its stationary distribution drawn from that env's generator.
+        """
+        envs = list(range(self.n_envs)) if envs is None else list(envs)
+        st = self.state
+        eta0 = np.broadcast_to(np.asarray(eta0, dtype=np.float64), (len(envs), self.n_vessels, 3))
+        nu0 = np.broadcast_to(np.asarray(nu0, dtype=np.float64), (len(envs), self.n_vessels, 3))
+        frame = "path" if self.config.gains.offset_frame == 1 else "earth"
+        for k, b in enumerate(envs):
+            st.eta[b] = eta0[k]
+            st.nu[b] = nu0[k]
+            st.time[b] = 0.0
+            if theta0 is None:
+                path = self.paths[b]
+                for i in range(self.n_vessels):
+                    st.theta[b, i] = path.project(eta0[k, i, :2], st.offsets[b, i], frame)
+            else:
+                st.theta[b] = np.asarray(theta0, dtype=np.float64)[k]
+            st.sea[b] = initial_sea_state(self.config.sea, rngs[k], (self.n_vessels,))
+        initialise(st, self.config.model, self.config.gains, np.asarray(envs, dtype=np.int64))
+
+    # ------------------------------------------------------------------ stepping
+    def step(
+        self,
+        tau_offset: np.ndarray | None,
+        use_reference: bool,
+        n_steps: int,
+        rngs: Sequence[np.random.Generator],
+        active: np.ndarray | None = None,
+    ) -> None:
+        """Advance by ``n_steps`` physics steps with input ``clip(use_reference tau_ref + tau_offset)``.
+
+        ``tau_offset`` has shape (B, N, 2) [N, N m] (None = zero); ``rngs`` holds one generator
+        per env (noise is drawn only for active envs, so an env's stream does not depend on
+        its neighbours).
+        """
+        cfg = self.config
+        offset = self._zero_offset if tau_offset is None else tau_offset
+        active = self._active if active is None else active
+        if self._sea.enabled:
+            noise = np.empty((self.n_envs, n_steps, self.n_vessels, 2, 3, 2))
+            for b in range(self.n_envs):
+                if active[b]:
+                    noise[b] = rngs[b].standard_normal((n_steps, self.n_vessels, 2, 3, 2))
+        else:
+            noise = self._no_noise
+        advance(self.state, n_steps, cfg.dt, cfg.plant, cfg.model, cfg.gains, self._sea,
+                offset, bool(use_reference), noise, active)
+
+    # ------------------------------------------------------------------ read-outs
+    def ctrl(self, name: str) -> np.ndarray:
+        """Controller quantity ``name`` (one of CTRL_FIELDS) at the current state, (B, N)."""
+        return self.state.ctrl[..., C[name]]
+
+    def record(self, name: str) -> np.ndarray:
+        """Last-physics-step record ``name`` (one of RECORD_FIELDS), (B, N)."""
+        return self.state.record[..., RECORD_FIELDS.index(name)]
+
+    @property
+    def formation_error(self) -> np.ndarray:
+        """Distance to the leader's virtual-structure point P_d(theta_0) + L_i [m], (B, N)."""
+        return np.hypot(self.ctrl("form_x"), self.ctrl("form_y"))
+
+    @property
+    def reference_tau(self) -> np.ndarray:
+        """The reference controller's (saturated) input at the current state, (B, N, 2)."""
+        return self.state.ctrl[..., 0:2]
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """A copy of the state arrays (for pickling and restoring)."""
+        return {k: np.array(v) for k, v in self.state._asdict().items()}
+
+    def restore(self, snap: dict[str, np.ndarray]) -> None:
+        for k, v in snap.items():
+            getattr(self.state, k)[...] = v
+
+
+__all__ = ["CTRL_FIELDS", "PAPER_OFFSETS", "RECORD_FIELDS", "FormationSim", "SimConfig", "default_offsets"]

@@ -1,0 +1,52 @@
+"""Serret-Frenet path errors, the path-parameter law and LOS guidance (SPEC Sec. 4-5, 8).
+
+Compiled scalar functions; the closed-loop kernel inlines them.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from usv_envs.paths import wrap
+
+
+@njit(cache=True, inline="always")
+def frenet_errors(
+    x: float, y: float, x_d: float, y_d: float, chi_d: float
+) -> tuple[float, float]:
+    """Along-track x_e and cross-track y_e [m] of eq. (4) (corrected, C3).
+
+    y_e > 0 means the vessel is left of the path.
+    """
+    c = math.cos(chi_d)
+    s = math.sin(chi_d)
+    dx = x - x_d
+    dy = y - y_d
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+@njit(cache=True, inline="always")
+def path_parameter_rate(
+    speed: float, chi_e: float, x_e: float, k_x: float, speed_factor: float
+) -> float:
+    """theta_dot of eq. (6) [m/s of arc length]: (U cos chi_e + k_x x_e) / |p'(theta)|."""
+    return (speed * math.cos(chi_e) + k_x * x_e) / speed_factor
+
+
+@njit(cache=True, inline="always")
+def los_heading(chi_d: float, y_e: float, beta: float, delta: float) -> float:
+    """Desired heading psi_d of eq. (7) (C6: look-ahead Delta) [rad], wrapped."""
+    return wrap(chi_d + math.atan(-y_e / delta) - beta)
+
+
+@njit(cache=True, inline="always")
+def analytic_rd(
+    chi_d_dot: float, y_e: float, y_e_dot: float, beta_dot: float, delta: float
+) -> float:
+    """r_d = d/dt psi_d, analytic (SPEC Sec. 8, option A) [rad/s].
+
+    chi_d_dot - Delta y_e_dot / (Delta^2 + y_e^2) - beta_dot; impulses at kinks are dropped.
+    """
+    return chi_d_dot - delta * y_e_dot / (delta * delta + y_e * y_e) - beta_dot

@@ -1,0 +1,298 @@
+"""Arc-length parametrised piecewise paths of lines and circular arcs (SPEC Sec. 4, 10).
+
+A path is a table of segments, one row each: ``[s0, length, x0, y0, chi0, kappa]`` (start arc
+length [m], length [m], start point [m], start tangent heading [rad], signed curvature [1/m],
+0 for a line). Positions are continuous within a segment; a jump of heading between segments is
+a kink. Before its start and after its end the path continues along its first and last
+segment, so a path parameter that runs past the end stays well defined.
+
+Vessel i follows its own copy of the path shifted by a formation offset L_i (SPEC Sec. 9):
+``earth`` frame: p(s) + L_i; ``path`` frame: p(s) + R(chi(s)) L_i with L_i = (along, left).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+
+S0, LENGTH, X0, Y0, CHI0, KAPPA = range(6)
+SEGMENT_FIELDS = 6
+
+
+@njit(cache=True, inline="always")
+def wrap(a: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def path_point(seg: np.ndarray, nseg: int, s: float) -> tuple[float, float, float, float]:
+    """Position [m], tangent heading [rad] and signed curvature [1/m] at arc length s [m]."""
+    j = 0
+    for k in range(1, nseg):
+        if s >= seg[k, S0]:
+            j = k
+        else:
+            break
+    ds = s - seg[j, S0]
+    chi0 = seg[j, CHI0]
+    kappa = seg[j, KAPPA]
+    if kappa == 0.0:
+        return seg[j, X0] + ds * math.cos(chi0), seg[j, Y0] + ds * math.sin(chi0), chi0, 0.0
+    chi = chi0 + kappa * ds
+    x = seg[j, X0] + (math.sin(chi) - math.sin(chi0)) / kappa
+    y = seg[j, Y0] - (math.cos(chi) - math.cos(chi0)) / kappa
+    return x, y, chi, kappa
+
+
+@njit(cache=True)
+def offset_path_point(
+    seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
+) -> tuple[float, float, float, float, float]:
+    """Point of a vessel's offset path at parameter s.
+
+    Returns (x, y [m], chi [rad], dchi/ds [1/m], |dp/ds| [-]). ``frame`` 0: earth-fixed offset
+    (ox, oy) [m]; 1: path-fixed offset (along, left) [m]. On a constant-curvature piece
+    dchi/ds of the offset path equals the base curvature in both frames.
+    """
+    x, y, chi, kappa = path_point(seg, nseg, s)
+    if frame == 0:
+        return x + ox, y + oy, chi, kappa, 1.0
+    c = math.cos(chi)
+    sn = math.sin(chi)
+    px = x + ox * c - oy * sn
+    py = y + ox * sn + oy * c
+    along = 1.0 - oy * kappa  # tangent component of dp_i/ds
+    lateral = ox * kappa  # normal component of dp_i/ds
+    return px, py, chi + math.atan2(lateral, along), kappa, math.hypot(along, lateral)
+
+
+@njit(cache=True)
+def _evaluate(seg, nseg, s, ox, oy, frame, out):  # pragma: no cover - compiled
+    for k in range(s.shape[0]):
+        x, y, chi, kappa, sf = offset_path_point(seg, nseg, s[k], ox, oy, frame)
+        out[k, 0] = x
+        out[k, 1] = y
+        out[k, 2] = chi
+        out[k, 3] = kappa
+        out[k, 4] = sf
+
+
+class Path:
+    """A piecewise line/arc path with arc-length parameter s [m].
+
+    Args:
+        segments: array (n_segments, 6) of ``[s0, length, x0, y0, chi0, kappa]`` rows, as
+            built by :meth:`from_pieces`.
+        name: label used in configs and figures.
+    """
+
+    def __init__(self, segments: np.ndarray, name: str = "custom") -> None:
+        seg = np.ascontiguousarray(segments, dtype=np.float64)
+        if seg.ndim != 2 or seg.shape[1] != SEGMENT_FIELDS or seg.shape[0] < 1:
+            raise ValueError(f"segments must have shape (n >= 1, {SEGMENT_FIELDS}), got {seg.shape}")
+        if not np.all(np.isfinite(seg)):
+            raise ValueError("segments must be finite")
+        if np.any(seg[:, LENGTH] <= 0):
+            raise ValueError("every segment must have positive length")
+        seg.setflags(write=False)
+        self.segments = seg
+        self.name = name
+
+    @classmethod
+    def from_pieces(
+        cls,
+        start: Sequence[float],
+        heading: float,
+        pieces: Sequence[tuple[float, float] | tuple[float, float, float]],
+        name: str = "custom",
+    ) -> Path:
+        """Chain pieces ``(length [m], curvature [1/m])`` from ``start`` with ``heading`` [rad].
+
+        A third element in a piece is a heading jump [rad] applied before it (a kink).
+        """
+        rows = []
+        x, y = float(start[0]), float(start[1])
+        chi = float(heading)
+        s0 = 0.0
+        for piece in pieces:
+            length, kappa = float(piece[0]), float(piece[1])
+            if len(piece) > 2:
+                chi += float(piece[2])
+            rows.append([s0, length, x, y, chi, kappa])
+            seg = np.array(rows[-1:])
+            x, y, chi, _ = path_point(seg, 1, s0 + length)
+            s0 += length
+        return cls(np.array(rows), name=name)
+
+    @property
+    def length(self) -> float:
+        """Nominal length [m]; the path continues along its last segment beyond it."""
+        return float(self.segments[-1, S0] + self.segments[-1, LENGTH])
+
+    @property
+    def n_segments(self) -> int:
+        return self.segments.shape[0]
+
+    def evaluate(
+        self,
+        s: np.ndarray | float,
+        offset: Sequence[float] = (0.0, 0.0),
+        frame: str = "earth",
+    ) -> dict[str, np.ndarray]:
+        """Evaluate the (offset) path at arc lengths s [m].
+
+        Returns a dict of arrays shaped like s: ``x``, ``y`` [m], ``chi`` [rad] (tangent
+        heading), ``kappa`` [1/m] (signed base curvature), ``speed_factor`` (|dp/ds|).
+        """
+        s_arr = np.atleast_1d(np.asarray(s, dtype=np.float64))
+        flat = np.ascontiguousarray(s_arr.reshape(-1))
+        out = np.empty((flat.shape[0], 5))
+        frame_code = _frame_code(frame)
+        _evaluate(self.segments, self.n_segments, flat, float(offset[0]), float(offset[1]), frame_code, out)
+        shape = np.shape(s)
+        keys = ("x", "y", "chi", "kappa", "speed_factor")
+        return {k: out[:, i].reshape(shape) for i, k in enumerate(keys)}
+
+    def kinks(self) -> list[tuple[float, float]]:
+        """(s [m], heading jump [rad]) at every non-smooth segment boundary."""
+        found = []
+        for j in range(1, self.n_segments):
+            prev = self.segments[j - 1]
+            chi_end = prev[CHI0] + prev[KAPPA] * prev[LENGTH]
+            jump = float(wrap(self.segments[j, CHI0] - chi_end))
+            if abs(jump) > 1e-9:
+                found.append((float(self.segments[j, S0]), jump))
+        return found
+
+    def project(
+        self,
+        point: Sequence[float],
+        offset: Sequence[float] = (0.0, 0.0),
+        frame: str = "earth",
+        s_range: tuple[float, float] | None = None,
+        resolution: float = 1.0,
+    ) -> float:
+        """Arc length s [m] of the point of the offset path nearest to ``point``.
+
+        A grid search over ``s_range`` (default: the nominal length) at ``resolution`` [m],
+        refined with along-track Newton steps.
+        """
+        lo, hi = (0.0, self.length) if s_range is None else s_range
+        grid = np.arange(lo, hi + resolution, resolution)
+        ev = self.evaluate(grid, offset, frame)
+        d2 = (ev["x"] - point[0]) ** 2 + (ev["y"] - point[1]) ** 2
+        s = float(grid[int(np.argmin(d2))])
+        for _ in range(4):
+            e = self.evaluate(s, offset, frame)
+            along = math.cos(e["chi"]) * (point[0] - e["x"]) + math.sin(e["chi"]) * (point[1] - e["y"])
+            s = min(max(s + along / max(float(e["speed_factor"]), 1e-6), lo), hi)
+        return s
+
+    def __repr__(self) -> str:
+        return f"Path(name={self.name!r}, segments={self.n_segments}, length={self.length:.1f} m)"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Path) and np.array_equal(self.segments, other.segments)
+
+    def __hash__(self) -> int:
+        return hash(self.segments.tobytes())
+
+    def __reduce__(self):
+        return (Path, (np.array(self.segments), self.name))
+
+
+def _frame_code(frame: str) -> int:
+    if frame not in ("earth", "path"):
+        raise ValueError(f"offset frame {frame!r} is not one of ['earth', 'path']")
+    return 0 if frame == "earth" else 1
+
+
+def paper_path(tail: float = 3500.0) -> Path:
+    """Reconstruction A of eq. (30) (SPEC Sec. 10): line, S of two R = 200 m arcs, 30 deg kink.
+
+    Starts at (-1000, 200) heading east; the kink is at (-300, 600), s = 300 + 200 pi m.
+    ``tail`` is the nominal length of the final 30 deg leg [m].
+    """
+    quarter = 100.0 * math.pi  # a quarter circle of radius 200 m
+    pieces = [(300.0, 0.0), (quarter, 1 / 200), (quarter, -1 / 200), (tail, 0.0, math.radians(30))]
+    return Path.from_pieces((-1000.0, 200.0), 0.0, pieces, name="paper")
+
+
+def uturn_path(tail: float = 3500.0) -> Path:
+    """Reconstruction B (SPEC Sec. 10): 700 m east, CCW semicircle R = 200 m, -30 deg kink."""
+    pieces = [(700.0, 0.0), (200.0 * math.pi, 1 / 200), (tail, 0.0, math.radians(-30))]
+    return Path.from_pieces((-1000.0, 200.0), 0.0, pieces, name="uturn")
+
+
+def line_path(
+    start: Sequence[float] = (-1000.0, 200.0), heading: float = 0.0, length: float = 5000.0
+) -> Path:
+    """A straight line from ``start`` [m] with ``heading`` [rad]."""
+    return Path.from_pieces(start, heading, [(length, 0.0)], name="line")
+
+
+def waypoint_path(
+    waypoints: Sequence[Sequence[float]] | np.ndarray,
+    radius: float | Sequence[float] = 200.0,
+    tail: float = 0.0,
+    name: str = "waypoints",
+) -> Path:
+    """Lines through waypoints [m] with circular arcs of ``radius`` [m] at the corners.
+
+    ``radius`` is one value or one per interior waypoint. Each arc is tangent to both legs;
+    a leg too short for the arcs at its ends raises ``ValueError``. ``tail`` [m] extends the
+    last leg beyond the final waypoint.
+    """
+    wp = np.asarray(waypoints, dtype=np.float64)
+    if wp.ndim != 2 or wp.shape[1] != 2 or wp.shape[0] < 2:
+        raise ValueError(f"waypoints must have shape (n >= 2, 2), got {wp.shape}")
+    if not np.all(np.isfinite(wp)):
+        raise ValueError("waypoints must be finite")
+    legs = np.diff(wp, axis=0)
+    lengths = np.hypot(legs[:, 0], legs[:, 1])
+    if np.any(lengths <= 0):
+        raise ValueError("consecutive waypoints must differ")
+    headings = np.arctan2(legs[:, 1], legs[:, 0])
+    n_corners = wp.shape[0] - 2
+    radii = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n_corners,))
+    if n_corners and not np.all(radii > 0):
+        raise ValueError("corner radii must be positive")
+    turns = np.array([wrap(headings[k + 1] - headings[k]) for k in range(n_corners)])
+    if np.any(np.abs(turns) > math.radians(179.0)):
+        raise ValueError("a corner turns back on itself (|turn| > 179 deg)")
+    tangent = radii * np.tan(np.abs(turns) / 2)  # distance from corner to arc ends [m]
+    before = np.concatenate([[0.0], tangent])
+    after = np.concatenate([tangent, [0.0]])
+    straight = lengths - before - after
+    if np.any(straight < -1e-9):
+        k = int(np.argmin(straight))
+        raise ValueError(
+            f"leg {k} ({lengths[k]:.1f} m) is too short for the corner arcs at its ends "
+            f"({before[k] + after[k]:.1f} m); use a smaller radius or longer legs"
+        )
+    pieces: list[tuple[float, float]] = []
+    for k in range(wp.shape[0] - 1):
+        extra = tail if k == wp.shape[0] - 2 else 0.0
+        if straight[k] + extra > 1e-9:
+            pieces.append((float(straight[k] + extra), 0.0))
+        if k < n_corners and abs(turns[k]) > 1e-12:
+            pieces.append((float(radii[k] * abs(turns[k])), float(np.sign(turns[k]) / radii[k])))
+    return Path.from_pieces(wp[0], float(headings[0]), pieces, name=name)
+
+
+PATHS = {"paper": paper_path, "uturn": uturn_path, "line": line_path}
+
+
+def make_path(spec: str | Path | Sequence[Sequence[float]]) -> Path:
+    """A path from a name (``paper``, ``uturn``, ``line``), a :class:`Path`, or waypoints."""
+    if isinstance(spec, Path):
+        return spec
+    if isinstance(spec, str):
+        if spec not in PATHS:
+            raise ValueError(f"path {spec!r} is not one of {sorted(PATHS)} (or a Path, or waypoints)")
+        return PATHS[spec]()
+    return waypoint_path(spec)

@@ -1,0 +1,173 @@
+"""Stochastic sea disturbance: the paper's wave filter, simulated exactly (SPEC Sec. 3).
+
+Each vessel and channel j (surge, sway, yaw) has an independent second-order wave filter
+
+    x1' = x2,  x2' = -w0^2 x1 - 2 zeta w0 x2 + w_j,   E[w_j(t) w_j(t')] = q_j delta(t - t')
+
+and the disturbance is tau_ej = scale * m_jj * (g_j K_w x2_j + b_j) [N, N, N m]. The filter is
+discretised exactly (Van Loan) on a grid of half physics steps so that every RK4 stage time
+falls on a sample, and the state starts from the stationary covariance. Statistics therefore
+do not depend on the step.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from scipy.linalg import expm
+
+CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
+
+_DEG = math.pi / 180.0
+# Literal reading of eq. (27-28) in acceleration units (SPEC C2): PSD q and bias b per channel.
+_Q_LITERAL_DEG = (0.01, 0.005, 0.1 * _DEG**2)  # [(m/s^2)^2 s, (m/s^2)^2 s, (rad/s^2)^2 s]
+_B_LITERAL_DEG = (0.01, 0.005, 0.1 * _DEG)  # [m/s^2, m/s^2, rad/s^2]
+_Q_LITERAL_RAD = (0.01, 0.005, 0.1)
+_B_LITERAL_RAD = (0.01, 0.005, 0.1)
+# Gains that bring E[max |tau/m|] over 500 s to the stated 0.1, 0.1 m/s^2, 0.5 deg/s^2.
+_G_CALIBRATED = (1.018, 1.502, 1.437)
+
+
+class SeaParams(NamedTuple):
+    """Wave-filter parameters and the exact discretisation on a half-step grid."""
+
+    zeta: float  # relative damping of the wave filter [-]
+    w0: float  # peak frequency [rad/s]
+    k_w: float  # filter gain K_w [-]
+    q: tuple[float, float, float]  # two-sided PSD of w per channel, acceleration units
+    gain: tuple[float, float, float]  # calibration gain g_j on the wave part [-]
+    bias: tuple[float, float, float]  # constant part b_j [m/s^2, m/s^2, rad/s^2]
+    scale: float  # amplitude factor on the whole disturbance [-] (0 = calm)
+    half_step: float  # sample interval of the discretisation: dt / 2 [s]
+    phi: np.ndarray  # (2, 2) transition matrix over half_step
+    chol: np.ndarray  # (2, 2) Cholesky factor of Q_d for unit PSD over half_step
+
+    @property
+    def enabled(self) -> bool:
+        return self.scale > 0.0
+
+    def stationary_std(self) -> np.ndarray:
+        """Analytic stationary std of the wave part, per channel [acceleration units]."""
+        q = np.asarray(self.q)
+        return self.scale * np.asarray(self.gain) * self.k_w * np.sqrt(q / (4 * self.zeta * self.w0))
+
+
+def _filter_matrices(zeta: float, w0: float) -> tuple[np.ndarray, np.ndarray]:
+    a = np.array([[0.0, 1.0], [-(w0**2), -2.0 * zeta * w0]])
+    b = np.array([[0.0], [1.0]])
+    return a, b
+
+
+def van_loan(zeta: float, w0: float, h: float, q: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation (Phi, Q_d) of the wave filter over step h [s] for PSD q."""
+    a, b = _filter_matrices(zeta, w0)
+    n = a.shape[0]
+    big = np.zeros((2 * n, 2 * n))
+    big[:n, :n] = -a
+    big[:n, n:] = q * (b @ b.T)
+    big[n:, n:] = a.T
+    f = expm(big * h)
+    phi = f[n:, n:].T
+    qd = phi @ f[:n, n:]
+    return phi, 0.5 * (qd + qd.T)
+
+
+def stationary_covariance(zeta: float, w0: float, q: float = 1.0) -> np.ndarray:
+    """Stationary covariance of (x1, x2): q diag(1/(4 zeta w0^3), 1/(4 zeta w0))."""
+    return q * np.diag([1.0 / (4 * zeta * w0**3), 1.0 / (4 * zeta * w0)])
+
+
+def sea_params(
+    dt: float,
+    calibration: str = "calibrated",
+    scale: float = 1.0,
+    zeta: float = 0.3,
+    w0: float = 0.8,
+    k_w: float = 0.25,
+) -> SeaParams:
+    """Sea parameters for physics step ``dt`` [s].
+
+    Args:
+        dt: physics step; the filter is sampled every dt/2.
+        calibration: ``calibrated`` (default, SPEC Sec. 3), ``literal_deg`` (printed numbers,
+            yaw read in deg), ``literal_rad`` (printed numbers, yaw in rad: a stress test).
+        scale: amplitude factor on wave and bias parts; 0 switches the sea off.
+        zeta, w0, k_w: wave-filter damping [-], peak frequency [rad/s] and gain [-].
+    """
+    if calibration not in CALIBRATIONS:
+        raise ValueError(f"calibration={calibration!r} is not one of {list(CALIBRATIONS)}")
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"dt must be positive and finite, got {dt}")
+    if not (scale >= 0 and math.isfinite(scale)):
+        raise ValueError(f"sea scale must be >= 0 and finite, got {scale}")
+    if calibration == "literal_rad":
+        q, bias, gain = _Q_LITERAL_RAD, _B_LITERAL_RAD, (1.0, 1.0, 1.0)
+    elif calibration == "literal_deg":
+        q, bias, gain = _Q_LITERAL_DEG, _B_LITERAL_DEG, (1.0, 1.0, 1.0)
+    else:
+        q, bias, gain = _Q_LITERAL_DEG, _B_LITERAL_DEG, _G_CALIBRATED
+    phi, qd = van_loan(zeta, w0, 0.5 * dt)
+    return SeaParams(
+        zeta=zeta,
+        w0=w0,
+        k_w=k_w,
+        q=q,
+        gain=gain,
+        bias=bias,
+        scale=float(scale),
+        half_step=0.5 * dt,
+        phi=phi,
+        chol=np.linalg.cholesky(qd),
+    )
+
+
+def initial_sea_state(params: SeaParams, rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Draw filter states (shape + (3, 2)) from the stationary distribution of each channel."""
+    state = np.zeros((*shape, 3, 2))
+    if not params.enabled:
+        return state
+    unit = np.linalg.cholesky(stationary_covariance(params.zeta, params.w0))
+    eps = rng.standard_normal((*shape, 3, 2))
+    sqrt_q = np.sqrt(np.asarray(params.q))
+    state[:] = np.einsum("ij,...kj->...ki", unit, eps) * sqrt_q[:, None]
+    return state
+
+
+@njit(cache=True, inline="always")
+def sea_advance(x, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - compiled
+    """Advance filter state x[j] (length 2) by one half step with unit normals e0, e1."""
+    a = x[j, 0]
+    b = x[j, 1]
+    x[j, 0] = phi[0, 0] * a + phi[0, 1] * b + sqrt_q * chol[0, 0] * e0
+    x[j, 1] = phi[1, 0] * a + phi[1, 1] * b + sqrt_q * (chol[1, 0] * e0 + chol[1, 1] * e1)
+
+
+def simulate_sea(
+    params: SeaParams, rng: np.random.Generator, n_half_steps: int, shape: tuple[int, ...] = ()
+) -> np.ndarray:
+    """Wave part g_j K_w x2_j (no bias, no scale) on the half-step grid, for tests and figures.
+
+    Returns an array of shape (n_half_steps + 1, *shape, 3) [acceleration units]; the first
+    sample is the stationary initial state. Uses the same update as the closed-loop kernel.
+    """
+    state = initial_sea_state(params._replace(scale=1.0), rng, shape).reshape(-1, 3, 2)
+    out = np.empty((n_half_steps + 1, state.shape[0], 3))
+    noise = rng.standard_normal((n_half_steps, state.shape[0], 3, 2))
+    _simulate_sea(state, params.phi, params.chol, np.sqrt(np.asarray(params.q)), noise, out)
+    out *= np.asarray(params.gain) * params.k_w
+    return out.reshape(n_half_steps + 1, *shape, 3)
+
+
+@njit(cache=True)
+def _simulate_sea(state, phi, chol, sqrt_q, noise, out):  # pragma: no cover - compiled
+    for n in range(state.shape[0]):
+        for j in range(3):
+            out[0, n, j] = state[n, j, 1]
+    for k in range(noise.shape[0]):
+        for n in range(state.shape[0]):
+            for j in range(3):
+                sea_advance(state[n], j, phi, chol, sqrt_q[j], noise[k, n, j, 0], noise[k, n, j, 1])
+                out[k + 1, n, j] = state[n, j, 1]

@@ -1,0 +1,306 @@
+"""The batched closed-loop simulation core (arrays of shape (envs, vessels, ...)).
+
+One compiled kernel serves the single-vessel env, the PettingZoo env, the vector env and the
+paper reproduction. Per physics step dt (SPEC Sec. 12b, H = dt):
+
+1. the applied input is ``clip(use_reference * tau_ref + tau_offset)``, where tau_ref is the
+   reference controller evaluated at the step start (cached from the previous step) and
+   tau_offset the caller's input (full mode: the agent's thrust/torque; residual mode: the
+   residual; reproduction: zero). Input and r_d-filter derivatives are held over the step;
+2. plant, observer states mu and path parameters theta are integrated with RK4; the sea is
+   sampled at t, t + dt/2 and t + dt on its exact half-step discretisation;
+3. the controller is evaluated at the new state, for the next step and for observations.
+
+Vessel 0 is the formation leader: formation errors are measured against its virtual structure
+point P_d(theta_0) + L_i, and the coordination gain k_s (SPEC Sec. 9) couples the followers'
+surge set points to theta_0.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from usv_envs.control import C, N_CTRL, initial_filter_states, reference_control
+from usv_envs.dynamics import body_acceleration, kinematics
+from usv_envs.guidance import frenet_errors, path_parameter_rate
+from usv_envs.observer import lumped_disturbance, observer_estimate, observer_rate
+from usv_envs.params import ControllerParams, VesselParams
+from usv_envs.paths import offset_path_point, wrap
+from usv_envs.sea import sea_advance
+
+# Per-physics-step records (written at the start of each step).
+RECORD_FIELDS = (
+    "tau_u",  # applied surge force [N]
+    "tau_r",  # applied yaw moment [N m]
+    "lumped_u",  # lumped disturbance the observer targets [N]
+    "lumped_v",  # [N]
+    "lumped_r",  # [N m]
+    "hat_u",  # observer estimate at the step start [N]
+    "hat_v",  # [N]
+    "hat_r",  # [N m]
+    "ext_u",  # external (sea) disturbance at the step start [N]
+    "ext_v",  # [N]
+    "ext_r",  # [N m]
+)
+N_RECORD = len(RECORD_FIELDS)
+FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
+N_DYN = 10  # integrated per-vessel states: x, y, psi, u, v, r, mu0, mu1, mu2, theta
+
+
+class SeaKernelParams(NamedTuple):
+    """Sea parameters in the form the kernel uses (see :mod:`usv_envs.sea`)."""
+
+    enabled: bool
+    phi: np.ndarray  # (2, 2)
+    chol: np.ndarray  # (2, 2)
+    sqrt_q: np.ndarray  # (3,)
+    force_gain: np.ndarray  # (3,) scale * m_jj * g_j * K_w [N or N m per unit x2]
+    force_bias: np.ndarray  # (3,) scale * m_jj * b_j [N, N, N m]
+
+
+class SimState(NamedTuple):
+    """All mutable arrays of a batch of formation simulations (B envs x N vessels)."""
+
+    eta: np.ndarray  # (B, N, 3) x [m], y [m], psi [rad]
+    nu: np.ndarray  # (B, N, 3) u [m/s], v [m/s], r [rad/s]
+    mu: np.ndarray  # (B, N, 3) observer states [N, N, N m]
+    theta: np.ndarray  # (B, N) path parameters (arc length) [m]
+    filt: np.ndarray  # (B, N, 2) r_d filter states
+    sea: np.ndarray  # (B, N, 3, 2) wave-filter states
+    time: np.ndarray  # (B,) [s]
+    ctrl: np.ndarray  # (B, N, N_CTRL) controller output at the current state
+    record: np.ndarray  # (B, N, N_RECORD) records of the last physics step
+    segments: np.ndarray  # (B, S, 6) path segment tables (padded)
+    n_segments: np.ndarray  # (B,) int64
+    offsets: np.ndarray  # (B, N, 2) formation offsets [m]
+
+    @classmethod
+    def empty(cls, n_envs: int, n_vessels: int, max_segments: int) -> SimState:
+        b, n = n_envs, n_vessels
+        return cls(
+            eta=np.zeros((b, n, 3)),
+            nu=np.zeros((b, n, 3)),
+            mu=np.zeros((b, n, 3)),
+            theta=np.zeros((b, n)),
+            filt=np.zeros((b, n, 2)),
+            sea=np.zeros((b, n, 3, 2)),
+            time=np.zeros(b),
+            ctrl=np.zeros((b, n, N_CTRL)),
+            record=np.zeros((b, n, N_RECORD)),
+            segments=np.zeros((b, max_segments, 6)),
+            n_segments=np.ones(b, dtype=np.int64),
+            offsets=np.zeros((b, n, 2)),
+        )
+
+    def copy(self) -> SimState:
+        return SimState(*(np.array(a) for a in self))
+
+
+@njit(cache=True, inline="always")
+def _surge_setpoint(g: ControllerParams, i: int, theta_i: float, theta_0: float,
+                    theta_dot_0: float, speed_factor: float) -> float:
+    if i == 0 or g.k_s <= 0.0:
+        return g.u0
+    correction = g.k_s * (theta_0 - theta_i) * speed_factor
+    correction = min(max(correction, -g.sync_limit), g.sync_limit)
+    return speed_factor * theta_dot_0 + correction
+
+
+@njit(cache=True)
+def _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
+                  seg, nseg, offsets, ctrl, record):  # pragma: no cover - compiled
+    """Evaluate the controller of every vessel of env b (leader first) at the current state."""
+    n = st_eta.shape[1]
+    frame = g.offset_frame
+    theta_0 = st_theta[b, 0]
+    theta_dot_0 = 0.0
+    for i in range(n):
+        ox, oy = offsets[b, i, 0], offsets[b, i, 1]
+        x_d, y_d, chi_d, kappa, sf = offset_path_point(seg[b], nseg[b], st_theta[b, i], ox, oy, frame)
+        u_d = _surge_setpoint(g, i, st_theta[b, i], theta_0, theta_dot_0, sf)
+        reference_control(
+            model, g,
+            st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2],
+            st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2],
+            st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2],
+            st_filt[b, i, 0], st_filt[b, i, 1],
+            x_d, y_d, chi_d, kappa, sf, u_d, ctrl[b, i],
+        )
+        if i == 0:
+            theta_dot_0 = ctrl[b, 0, THETA_DOT]
+        # Formation error against the leader's virtual-structure point P_d(theta_0) + L_i.
+        px, py, _, _, _ = offset_path_point(seg[b], nseg[b], theta_0, ox, oy, frame)
+        ctrl[b, i, FORM_X] = st_eta[b, i, 0] - px
+        ctrl[b, i, FORM_Y] = st_eta[b, i, 1] - py
+
+
+@njit(cache=True, inline="always")
+def _derivative(plant, model, g, seg, nseg, ox, oy, frame, y, tau_u, tau_r,
+                te_u, te_v, te_r, dy):  # pragma: no cover - compiled
+    """Time derivative of the integrated vessel states y (length N_DYN) into dy."""
+    psi, u, v, r = y[2], y[3], y[4], y[5]
+    dx, dyy, dpsi = kinematics(psi, u, v, r)
+    du, dv, dr = body_acceleration(plant, u, v, r, tau_u, tau_r, te_u, te_v, te_r)
+    m0, m1, m2 = observer_rate(model, g, y[6], y[7], y[8], u, v, r, tau_u, tau_r)
+    x_d, y_d, chi_d, _, sf = offset_path_point(seg, nseg, y[9], ox, oy, frame)
+    x_e, _ = frenet_errors(y[0], y[1], x_d, y_d, chi_d)
+    speed = math.sqrt(u * u + v * v)
+    beta = math.atan2(v, u) if speed > 1e-9 else 0.0
+    chi_e = wrap(psi + beta - chi_d)
+    dy[0] = dx
+    dy[1] = dyy
+    dy[2] = dpsi
+    dy[3] = du
+    dy[4] = dv
+    dy[5] = dr
+    dy[6] = m0
+    dy[7] = m1
+    dy[8] = m2
+    dy[9] = path_parameter_rate(speed, chi_e, x_e, g.k_x, sf)
+
+
+@njit(cache=True)
+def _advance(n_steps, dt, plant, model, g, sea_p, use_reference, tau_offset, noise,
+             st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time,
+             seg, nseg, offsets, ctrl, record, active):  # pragma: no cover - compiled
+    n_envs, n = st_eta.shape[0], st_eta.shape[1]
+    frame = g.offset_frame
+    y0 = np.empty(N_DYN)
+    yt = np.empty(N_DYN)
+    k = np.empty((4, N_DYN))
+    te = np.zeros((3, 3))  # sea forces at t, t + dt/2, t + dt [N, N, N m]
+    h2 = 0.5 * dt
+    for b in range(n_envs):
+        if not active[b]:
+            continue
+        for step in range(n_steps):
+            for i in range(n):
+                ox, oy = offsets[b, i, 0], offsets[b, i, 1]
+                tau_u = tau_offset[b, i, 0]
+                tau_r = tau_offset[b, i, 1]
+                if use_reference:
+                    tau_u += ctrl[b, i, 0]
+                    tau_r += ctrl[b, i, 1]
+                tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
+                tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
+                # Sea at t, t + dt/2, t + dt.
+                _sea_samples(sea_p, st_sea[b, i], noise, b, step, i, te)
+                y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
+                y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
+                y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
+                y0[9] = st_theta[b, i]
+                _derivative(plant, model, g, seg[b], nseg[b], ox, oy, frame, y0, tau_u, tau_r,
+                            te[0, 0], te[0, 1], te[0, 2], k[0])
+                # Records at the step start.
+                rec = record[b, i]
+                rec[0] = tau_u
+                rec[1] = tau_r
+                l0, l1, l2 = lumped_disturbance(model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4],
+                                                k[0, 5], tau_u, tau_r)
+                rec[2], rec[3], rec[4] = l0, l1, l2
+                e0, e1, e2 = observer_estimate(model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5])
+                rec[5], rec[6], rec[7] = e0, e1, e2
+                rec[8], rec[9], rec[10] = te[0, 0], te[0, 1], te[0, 2]
+                for j in range(N_DYN):
+                    yt[j] = y0[j] + h2 * k[0, j]
+                _derivative(plant, model, g, seg[b], nseg[b], ox, oy, frame, yt, tau_u, tau_r,
+                            te[1, 0], te[1, 1], te[1, 2], k[1])
+                for j in range(N_DYN):
+                    yt[j] = y0[j] + h2 * k[1, j]
+                _derivative(plant, model, g, seg[b], nseg[b], ox, oy, frame, yt, tau_u, tau_r,
+                            te[1, 0], te[1, 1], te[1, 2], k[2])
+                for j in range(N_DYN):
+                    yt[j] = y0[j] + dt * k[2, j]
+                _derivative(plant, model, g, seg[b], nseg[b], ox, oy, frame, yt, tau_u, tau_r,
+                            te[2, 0], te[2, 1], te[2, 2], k[3])
+                for j in range(N_DYN):
+                    y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
+                st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
+                st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2] = y0[3], y0[4], y0[5]
+                st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2] = y0[6], y0[7], y0[8]
+                st_theta[b, i] = y0[9]
+                # The controller's own filter states use the derivative held over the step.
+                st_filt[b, i, 0] += dt * ctrl[b, i, 2]
+                st_filt[b, i, 1] += dt * ctrl[b, i, 3]
+            st_time[b] += dt
+            _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
+                          seg, nseg, offsets, ctrl, record)
+
+
+@njit(cache=True, inline="always")
+def _sea_samples(sea_p, x, noise, b, step, i, te):  # pragma: no cover - compiled
+    """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance x by dt."""
+    if not sea_p.enabled:
+        return
+    for j in range(3):
+        te[0, j] = sea_p.force_gain[j] * x[j, 1] + sea_p.force_bias[j]
+    for half in range(2):
+        for j in range(3):
+            sea_advance(x, j, sea_p.phi, sea_p.chol, sea_p.sqrt_q[j],
+                        noise[b, step, i, half, j, 0], noise[b, step, i, half, j, 1])
+            te[half + 1, j] = sea_p.force_gain[j] * x[j, 1] + sea_p.force_bias[j]
+
+
+@njit(cache=True)
+def _initialise(model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets,
+                ctrl, record, envs):  # pragma: no cover - compiled
+    """Start observers (tau_hat = 0) and r_d filters at rest, then evaluate the controller."""
+    n = st_eta.shape[1]
+    for b in envs:
+        for i in range(n):
+            u, v, r = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
+            st_mu[b, i, 0] = -g.k_eu * model.m11 * u
+            st_mu[b, i, 1] = -g.k_ev * model.m22 * v
+            st_mu[b, i, 2] = -g.k_er * model.m33 * r
+            st_filt[b, i, 0] = 0.0
+            st_filt[b, i, 1] = 0.0
+        _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
+                      seg, nseg, offsets, ctrl, record)
+        for i in range(n):
+            f0, f1 = initial_filter_states(g, ctrl[b, i])
+            st_filt[b, i, 0] = f0
+            st_filt[b, i, 1] = f1
+        _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
+                      seg, nseg, offsets, ctrl, record)
+        for i in range(n):
+            for j in range(N_RECORD):
+                record[b, i, j] = 0.0
+
+
+def initialise(state: SimState, model: VesselParams, gains: ControllerParams,
+               envs: np.ndarray | None = None) -> None:
+    """Initialise observer and filter states of ``envs`` (all by default) and evaluate the
+    controller there. Positions, velocities, theta, sea and paths must already be set."""
+    envs = np.arange(state.eta.shape[0]) if envs is None else np.asarray(envs, dtype=np.int64)
+    _initialise(model, gains, state.eta, state.nu, state.mu, state.theta, state.filt,
+                state.segments, state.n_segments, state.offsets, state.ctrl, state.record, envs)
+
+
+def advance(
+    state: SimState,
+    n_steps: int,
+    dt: float,
+    plant: VesselParams,
+    model: VesselParams,
+    gains: ControllerParams,
+    sea: SeaKernelParams,
+    tau_offset: np.ndarray,
+    use_reference: bool,
+    noise: np.ndarray,
+    active: np.ndarray,
+) -> None:
+    """Advance every active env of ``state`` by ``n_steps`` physics steps, in place.
+
+    Args:
+        tau_offset: (B, N, 2) input added to the reference (or applied alone) [N, N m].
+        use_reference: add the reference controller's output to ``tau_offset``.
+        noise: (B, n_steps, N, 2, 3, 2) unit normals for the sea (ignored when calm).
+        active: (B,) bool, envs to step.
+    """
+    _advance(n_steps, dt, plant, model, gains, sea, use_reference, tau_offset, noise,
+             state.eta, state.nu, state.mu, state.theta, state.filt, state.sea, state.time,
+             state.segments, state.n_segments, state.offsets, state.ctrl, state.record, active)
