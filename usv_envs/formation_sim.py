@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from usv_envs.control import C, CTRL_FIELDS
+from usv_envs.control import CTRL_FIELDS, C
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
 from usv_envs.paths import Path, paper_path
 from usv_envs.sea import SeaParams, initial_sea_state, sea_params
@@ -94,15 +94,22 @@ class FormationSim:
         config: the simulated system.
         n_envs: batch size B.
         max_segments: capacity of the per-env path tables (random paths may differ per env).
+        disturbance: replaces the sea of ``config`` (e.g. a constant force for observer tests).
     """
 
-    def __init__(self, config: SimConfig, n_envs: int = 1, max_segments: int | None = None) -> None:
+    def __init__(
+        self,
+        config: SimConfig,
+        n_envs: int = 1,
+        max_segments: int | None = None,
+        disturbance: SeaKernelParams | None = None,
+    ) -> None:
         self.config = config
         self.n_envs = int(n_envs)
         self.n_vessels = config.n_vessels
         cap = max(config.path.n_segments, max_segments or 0)
         self.state = SimState.empty(self.n_envs, self.n_vessels, cap)
-        self._sea = config.sea_kernel()
+        self._sea = config.sea_kernel() if disturbance is None else disturbance
         self._active = np.ones(self.n_envs, dtype=np.bool_)
         self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
         self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, 2, 3, 2))
@@ -111,7 +118,9 @@ class FormationSim:
             self.set_path(b, config.path, config.offsets)
 
     # ------------------------------------------------------------------ set-up
-    def set_path(self, env: int, path: Path, offsets: Sequence[Sequence[float]] | None = None) -> None:
+    def set_path(
+        self, env: int, path: Path, offsets: Sequence[Sequence[float]] | None = None
+    ) -> None:
         """Give env ``env`` its own path (and optionally formation offsets)."""
         seg = self.state.segments
         if path.n_segments > seg.shape[1]:
@@ -163,7 +172,7 @@ class FormationSim:
         rngs: Sequence[np.random.Generator],
         active: np.ndarray | None = None,
     ) -> None:
-        """Advance by ``n_steps`` physics steps with input ``clip(use_reference tau_ref + tau_offset)``.
+        """Advance ``n_steps`` physics steps, input ``clip(use_reference tau_ref + tau_offset)``.
 
         ``tau_offset`` has shape (B, N, 2) [N, N m] (None = zero); ``rngs`` holds one generator
         per env (noise is drawn only for active envs, so an env's stream does not depend on
@@ -179,8 +188,19 @@ class FormationSim:
                     noise[b] = rngs[b].standard_normal((n_steps, self.n_vessels, 2, 3, 2))
         else:
             noise = self._no_noise
-        advance(self.state, n_steps, cfg.dt, cfg.plant, cfg.model, cfg.gains, self._sea,
-                offset, bool(use_reference), noise, active)
+        advance(
+            self.state,
+            n_steps,
+            cfg.dt,
+            cfg.plant,
+            cfg.model,
+            cfg.gains,
+            self._sea,
+            offset,
+            bool(use_reference),
+            noise,
+            active,
+        )
 
     # ------------------------------------------------------------------ read-outs
     def ctrl(self, name: str) -> np.ndarray:
@@ -210,4 +230,11 @@ class FormationSim:
             getattr(self.state, k)[...] = v
 
 
-__all__ = ["CTRL_FIELDS", "PAPER_OFFSETS", "RECORD_FIELDS", "FormationSim", "SimConfig", "default_offsets"]
+__all__ = [
+    "CTRL_FIELDS",
+    "PAPER_OFFSETS",
+    "RECORD_FIELDS",
+    "FormationSim",
+    "SimConfig",
+    "default_offsets",
+]

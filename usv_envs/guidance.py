@@ -13,9 +13,7 @@ from usv_envs.paths import wrap
 
 
 @njit(cache=True, inline="always")
-def frenet_errors(
-    x: float, y: float, x_d: float, y_d: float, chi_d: float
-) -> tuple[float, float]:
+def frenet_errors(x: float, y: float, x_d: float, y_d: float, chi_d: float) -> tuple[float, float]:
     """Along-track x_e and cross-track y_e [m] of eq. (4) (corrected, C3).
 
     y_e > 0 means the vessel is left of the path.

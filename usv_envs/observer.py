@@ -15,9 +15,7 @@ from usv_envs.params import ControllerParams, VesselParams
 
 
 @njit(cache=True, inline="always")
-def nominal_forces(
-    m: VesselParams, u: float, v: float, r: float
-) -> tuple[float, float, float]:
+def nominal_forces(m: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float]:
     """C_hat(nu) nu + D_hat(nu) nu of the nominal model [N, N, N m]."""
     d1, d2, d3 = damping(m, u, v, r)
     return (
@@ -29,8 +27,14 @@ def nominal_forces(
 
 @njit(cache=True, inline="always")
 def observer_estimate(
-    m: VesselParams, g: ControllerParams, mu0: float, mu1: float, mu2: float,
-    u: float, v: float, r: float,
+    m: VesselParams,
+    g: ControllerParams,
+    mu0: float,
+    mu1: float,
+    mu2: float,
+    u: float,
+    v: float,
+    r: float,
 ) -> tuple[float, float, float]:
     """tau_hat = mu + K_e M_hat nu [N, N, N m]."""
     return mu0 + g.k_eu * m.m11 * u, mu1 + g.k_ev * m.m22 * v, mu2 + g.k_er * m.m33 * r
@@ -38,8 +42,16 @@ def observer_estimate(
 
 @njit(cache=True, inline="always")
 def observer_rate(
-    m: VesselParams, g: ControllerParams, mu0: float, mu1: float, mu2: float,
-    u: float, v: float, r: float, tau_u: float, tau_r: float,
+    m: VesselParams,
+    g: ControllerParams,
+    mu0: float,
+    mu1: float,
+    mu2: float,
+    u: float,
+    v: float,
+    r: float,
+    tau_u: float,
+    tau_r: float,
 ) -> tuple[float, float, float]:
     """mu_dot of eq. (9) with the applied (saturated) inputs tau_u [N], tau_r [N m]."""
     f0, f1, f2 = nominal_forces(m, u, v, r)
@@ -49,8 +61,15 @@ def observer_rate(
 
 @njit(cache=True, inline="always")
 def lumped_disturbance(
-    m: VesselParams, u: float, v: float, r: float, du: float, dv: float, dr: float,
-    tau_u: float, tau_r: float,
+    m: VesselParams,
+    u: float,
+    v: float,
+    r: float,
+    du: float,
+    dv: float,
+    dr: float,
+    tau_u: float,
+    tau_r: float,
 ) -> tuple[float, float, float]:
     """The observer's target M_hat nu_dot + C_hat nu + D_hat nu - tau [N, N, N m]."""
     f0, f1, f2 = nominal_forces(m, u, v, r)

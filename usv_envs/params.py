@@ -99,7 +99,9 @@ def controller_params(
     valid = set(ControllerParams._fields) - {"heading_law", "rd_source", "offset_frame"}
     unknown = set(gains) - valid
     if unknown:
-        raise ValueError(f"unknown controller parameter(s) {sorted(unknown)}; valid: {sorted(valid)}")
+        raise ValueError(
+            f"unknown controller parameter(s) {sorted(unknown)}; valid: {sorted(valid)}"
+        )
     params = ControllerParams(
         heading_law=_code("heading_law", heading_law, HEADING_LAWS),
         rd_source=_code("rd_source", rd_source, RD_SOURCES),
@@ -111,7 +113,9 @@ def controller_params(
     for name in positive:
         value = getattr(params, name)
         if not (value > 0 and value < float("inf")):
-            raise ValueError(f"controller parameter {name} must be positive and finite, got {value}")
+            raise ValueError(
+                f"controller parameter {name} must be positive and finite, got {value}"
+            )
     for name in ("k_x", "u0", "k_s", "sync_limit", "surface_bound"):
         value = getattr(params, name)
         if not (value >= 0 and value < float("inf")):

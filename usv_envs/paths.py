@@ -93,7 +93,9 @@ class Path:
     def __init__(self, segments: np.ndarray, name: str = "custom") -> None:
         seg = np.ascontiguousarray(segments, dtype=np.float64)
         if seg.ndim != 2 or seg.shape[1] != SEGMENT_FIELDS or seg.shape[0] < 1:
-            raise ValueError(f"segments must have shape (n >= 1, {SEGMENT_FIELDS}), got {seg.shape}")
+            raise ValueError(
+                f"segments must have shape (n >= 1, {SEGMENT_FIELDS}), got {seg.shape}"
+            )
         if not np.all(np.isfinite(seg)):
             raise ValueError("segments must be finite")
         if np.any(seg[:, LENGTH] <= 0):
@@ -152,7 +154,15 @@ class Path:
         flat = np.ascontiguousarray(s_arr.reshape(-1))
         out = np.empty((flat.shape[0], 5))
         frame_code = _frame_code(frame)
-        _evaluate(self.segments, self.n_segments, flat, float(offset[0]), float(offset[1]), frame_code, out)
+        _evaluate(
+            self.segments,
+            self.n_segments,
+            flat,
+            float(offset[0]),
+            float(offset[1]),
+            frame_code,
+            out,
+        )
         shape = np.shape(s)
         keys = ("x", "y", "chi", "kappa", "speed_factor")
         return {k: out[:, i].reshape(shape) for i, k in enumerate(keys)}
@@ -188,7 +198,9 @@ class Path:
         s = float(grid[int(np.argmin(d2))])
         for _ in range(4):
             e = self.evaluate(s, offset, frame)
-            along = math.cos(e["chi"]) * (point[0] - e["x"]) + math.sin(e["chi"]) * (point[1] - e["y"])
+            along = math.cos(e["chi"]) * (point[0] - e["x"]) + math.sin(e["chi"]) * (
+                point[1] - e["y"]
+            )
             s = min(max(s + along / max(float(e["speed_factor"]), 1e-6), lo), hi)
         return s
 
@@ -293,6 +305,8 @@ def make_path(spec: str | Path | Sequence[Sequence[float]]) -> Path:
         return spec
     if isinstance(spec, str):
         if spec not in PATHS:
-            raise ValueError(f"path {spec!r} is not one of {sorted(PATHS)} (or a Path, or waypoints)")
+            raise ValueError(
+                f"path {spec!r} is not one of {sorted(PATHS)} (or a Path, or waypoints)"
+            )
         return PATHS[spec]()
     return waypoint_path(spec)

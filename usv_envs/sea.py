@@ -52,7 +52,9 @@ class SeaParams(NamedTuple):
     def stationary_std(self) -> np.ndarray:
         """Analytic stationary std of the wave part, per channel [acceleration units]."""
         q = np.asarray(self.q)
-        return self.scale * np.asarray(self.gain) * self.k_w * np.sqrt(q / (4 * self.zeta * self.w0))
+        return (
+            self.scale * np.asarray(self.gain) * self.k_w * np.sqrt(q / (4 * self.zeta * self.w0))
+        )
 
 
 def _filter_matrices(zeta: float, w0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -124,7 +126,9 @@ def sea_params(
     )
 
 
-def initial_sea_state(params: SeaParams, rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+def initial_sea_state(
+    params: SeaParams, rng: np.random.Generator, shape: tuple[int, ...]
+) -> np.ndarray:
     """Draw filter states (shape + (3, 2)) from the stationary distribution of each channel."""
     state = np.zeros((*shape, 3, 2))
     if not params.enabled:

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from usv_envs.control import C, N_CTRL, initial_filter_states, reference_control
+from usv_envs.control import N_CTRL, C, initial_filter_states, reference_control
 from usv_envs.dynamics import body_acceleration, kinematics
 from usv_envs.guidance import frenet_errors, path_parameter_rate
 from usv_envs.observer import lumped_disturbance, observer_estimate, observer_rate
@@ -101,8 +101,14 @@ class SimState(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def _surge_setpoint(g: ControllerParams, i: int, theta_i: float, theta_0: float,
-                    theta_dot_0: float, speed_factor: float) -> float:
+def _surge_setpoint(
+    g: ControllerParams,
+    i: int,
+    theta_i: float,
+    theta_0: float,
+    theta_dot_0: float,
+    speed_factor: float,
+) -> float:
     if i == 0 or g.k_s <= 0.0:
         return g.u0
     correction = g.k_s * (theta_0 - theta_i) * speed_factor
@@ -111,8 +117,9 @@ def _surge_setpoint(g: ControllerParams, i: int, theta_i: float, theta_0: float,
 
 
 @njit(cache=True)
-def _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
-                  seg, nseg, offsets, ctrl, record):  # pragma: no cover - compiled
+def _evaluate_env(
+    b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, record
+):  # pragma: no cover - compiled
     """Evaluate the controller of every vessel of env b (leader first) at the current state."""
     n = st_eta.shape[1]
     frame = g.offset_frame
@@ -120,15 +127,31 @@ def _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
     theta_dot_0 = 0.0
     for i in range(n):
         ox, oy = offsets[b, i, 0], offsets[b, i, 1]
-        x_d, y_d, chi_d, kappa, sf = offset_path_point(seg[b], nseg[b], st_theta[b, i], ox, oy, frame)
+        x_d, y_d, chi_d, kappa, sf = offset_path_point(
+            seg[b], nseg[b], st_theta[b, i], ox, oy, frame
+        )
         u_d = _surge_setpoint(g, i, st_theta[b, i], theta_0, theta_dot_0, sf)
         reference_control(
-            model, g,
-            st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2],
-            st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2],
-            st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2],
-            st_filt[b, i, 0], st_filt[b, i, 1],
-            x_d, y_d, chi_d, kappa, sf, u_d, ctrl[b, i],
+            model,
+            g,
+            st_eta[b, i, 0],
+            st_eta[b, i, 1],
+            st_eta[b, i, 2],
+            st_nu[b, i, 0],
+            st_nu[b, i, 1],
+            st_nu[b, i, 2],
+            st_mu[b, i, 0],
+            st_mu[b, i, 1],
+            st_mu[b, i, 2],
+            st_filt[b, i, 0],
+            st_filt[b, i, 1],
+            x_d,
+            y_d,
+            chi_d,
+            kappa,
+            sf,
+            u_d,
+            ctrl[b, i],
         )
         if i == 0:
             theta_dot_0 = ctrl[b, 0, THETA_DOT]
@@ -139,8 +162,9 @@ def _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
 
 
 @njit(cache=True, inline="always")
-def _derivative(plant, model, g, seg, nseg, ox, oy, frame, y, tau_u, tau_r,
-                te_u, te_v, te_r, dy):  # pragma: no cover - compiled
+def _derivative(
+    plant, model, g, seg, nseg, ox, oy, frame, y, tau_u, tau_r, te_u, te_v, te_r, dy
+):  # pragma: no cover - compiled
     """Time derivative of the integrated vessel states y (length N_DYN) into dy."""
     psi, u, v, r = y[2], y[3], y[4], y[5]
     dx, dyy, dpsi = kinematics(psi, u, v, r)
@@ -164,9 +188,30 @@ def _derivative(plant, model, g, seg, nseg, ox, oy, frame, y, tau_u, tau_r,
 
 
 @njit(cache=True)
-def _advance(n_steps, dt, plant, model, g, sea_p, use_reference, tau_offset, noise,
-             st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time,
-             seg, nseg, offsets, ctrl, record, active):  # pragma: no cover - compiled
+def _advance(
+    n_steps,
+    dt,
+    plant,
+    model,
+    g,
+    sea_p,
+    use_reference,
+    tau_offset,
+    noise,
+    st_eta,
+    st_nu,
+    st_mu,
+    st_theta,
+    st_filt,
+    st_sea,
+    st_time,
+    seg,
+    nseg,
+    offsets,
+    ctrl,
+    record,
+    active,
+):  # pragma: no cover - compiled
     n_envs, n = st_eta.shape[0], st_eta.shape[1]
     frame = g.offset_frame
     y0 = np.empty(N_DYN)
@@ -193,30 +238,91 @@ def _advance(n_steps, dt, plant, model, g, sea_p, use_reference, tau_offset, noi
                 y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[9] = st_theta[b, i]
-                _derivative(plant, model, g, seg[b], nseg[b], ox, oy, frame, y0, tau_u, tau_r,
-                            te[0, 0], te[0, 1], te[0, 2], k[0])
+                _derivative(
+                    plant,
+                    model,
+                    g,
+                    seg[b],
+                    nseg[b],
+                    ox,
+                    oy,
+                    frame,
+                    y0,
+                    tau_u,
+                    tau_r,
+                    te[0, 0],
+                    te[0, 1],
+                    te[0, 2],
+                    k[0],
+                )
                 # Records at the step start.
                 rec = record[b, i]
                 rec[0] = tau_u
                 rec[1] = tau_r
-                l0, l1, l2 = lumped_disturbance(model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4],
-                                                k[0, 5], tau_u, tau_r)
+                l0, l1, l2 = lumped_disturbance(
+                    model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
+                )
                 rec[2], rec[3], rec[4] = l0, l1, l2
                 e0, e1, e2 = observer_estimate(model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5])
                 rec[5], rec[6], rec[7] = e0, e1, e2
                 rec[8], rec[9], rec[10] = te[0, 0], te[0, 1], te[0, 2]
                 for j in range(N_DYN):
                     yt[j] = y0[j] + h2 * k[0, j]
-                _derivative(plant, model, g, seg[b], nseg[b], ox, oy, frame, yt, tau_u, tau_r,
-                            te[1, 0], te[1, 1], te[1, 2], k[1])
+                _derivative(
+                    plant,
+                    model,
+                    g,
+                    seg[b],
+                    nseg[b],
+                    ox,
+                    oy,
+                    frame,
+                    yt,
+                    tau_u,
+                    tau_r,
+                    te[1, 0],
+                    te[1, 1],
+                    te[1, 2],
+                    k[1],
+                )
                 for j in range(N_DYN):
                     yt[j] = y0[j] + h2 * k[1, j]
-                _derivative(plant, model, g, seg[b], nseg[b], ox, oy, frame, yt, tau_u, tau_r,
-                            te[1, 0], te[1, 1], te[1, 2], k[2])
+                _derivative(
+                    plant,
+                    model,
+                    g,
+                    seg[b],
+                    nseg[b],
+                    ox,
+                    oy,
+                    frame,
+                    yt,
+                    tau_u,
+                    tau_r,
+                    te[1, 0],
+                    te[1, 1],
+                    te[1, 2],
+                    k[2],
+                )
                 for j in range(N_DYN):
                     yt[j] = y0[j] + dt * k[2, j]
-                _derivative(plant, model, g, seg[b], nseg[b], ox, oy, frame, yt, tau_u, tau_r,
-                            te[2, 0], te[2, 1], te[2, 2], k[3])
+                _derivative(
+                    plant,
+                    model,
+                    g,
+                    seg[b],
+                    nseg[b],
+                    ox,
+                    oy,
+                    frame,
+                    yt,
+                    tau_u,
+                    tau_r,
+                    te[2, 0],
+                    te[2, 1],
+                    te[2, 2],
+                    k[3],
+                )
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
@@ -227,8 +333,21 @@ def _advance(n_steps, dt, plant, model, g, sea_p, use_reference, tau_offset, noi
                 st_filt[b, i, 0] += dt * ctrl[b, i, 2]
                 st_filt[b, i, 1] += dt * ctrl[b, i, 3]
             st_time[b] += dt
-            _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
-                          seg, nseg, offsets, ctrl, record)
+            _evaluate_env(
+                b,
+                model,
+                g,
+                st_eta,
+                st_nu,
+                st_mu,
+                st_theta,
+                st_filt,
+                seg,
+                nseg,
+                offsets,
+                ctrl,
+                record,
+            )
 
 
 @njit(cache=True, inline="always")
@@ -240,14 +359,22 @@ def _sea_samples(sea_p, x, noise, b, step, i, te):  # pragma: no cover - compile
         te[0, j] = sea_p.force_gain[j] * x[j, 1] + sea_p.force_bias[j]
     for half in range(2):
         for j in range(3):
-            sea_advance(x, j, sea_p.phi, sea_p.chol, sea_p.sqrt_q[j],
-                        noise[b, step, i, half, j, 0], noise[b, step, i, half, j, 1])
+            sea_advance(
+                x,
+                j,
+                sea_p.phi,
+                sea_p.chol,
+                sea_p.sqrt_q[j],
+                noise[b, step, i, half, j, 0],
+                noise[b, step, i, half, j, 1],
+            )
             te[half + 1, j] = sea_p.force_gain[j] * x[j, 1] + sea_p.force_bias[j]
 
 
 @njit(cache=True)
-def _initialise(model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets,
-                ctrl, record, envs):  # pragma: no cover - compiled
+def _initialise(
+    model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, record, envs
+):  # pragma: no cover - compiled
     """Start observers (tau_hat = 0) and r_d filters at rest, then evaluate the controller."""
     n = st_eta.shape[1]
     for b in envs:
@@ -258,26 +385,42 @@ def _initialise(model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, of
             st_mu[b, i, 2] = -g.k_er * model.m33 * r
             st_filt[b, i, 0] = 0.0
             st_filt[b, i, 1] = 0.0
-        _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
-                      seg, nseg, offsets, ctrl, record)
+        _evaluate_env(
+            b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, record
+        )
         for i in range(n):
             f0, f1 = initial_filter_states(g, ctrl[b, i])
             st_filt[b, i, 0] = f0
             st_filt[b, i, 1] = f1
-        _evaluate_env(b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt,
-                      seg, nseg, offsets, ctrl, record)
+        _evaluate_env(
+            b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, record
+        )
         for i in range(n):
             for j in range(N_RECORD):
                 record[b, i, j] = 0.0
 
 
-def initialise(state: SimState, model: VesselParams, gains: ControllerParams,
-               envs: np.ndarray | None = None) -> None:
+def initialise(
+    state: SimState, model: VesselParams, gains: ControllerParams, envs: np.ndarray | None = None
+) -> None:
     """Initialise observer and filter states of ``envs`` (all by default) and evaluate the
     controller there. Positions, velocities, theta, sea and paths must already be set."""
     envs = np.arange(state.eta.shape[0]) if envs is None else np.asarray(envs, dtype=np.int64)
-    _initialise(model, gains, state.eta, state.nu, state.mu, state.theta, state.filt,
-                state.segments, state.n_segments, state.offsets, state.ctrl, state.record, envs)
+    _initialise(
+        model,
+        gains,
+        state.eta,
+        state.nu,
+        state.mu,
+        state.theta,
+        state.filt,
+        state.segments,
+        state.n_segments,
+        state.offsets,
+        state.ctrl,
+        state.record,
+        envs,
+    )
 
 
 def advance(
@@ -301,6 +444,27 @@ def advance(
         noise: (B, n_steps, N, 2, 3, 2) unit normals for the sea (ignored when calm).
         active: (B,) bool, envs to step.
     """
-    _advance(n_steps, dt, plant, model, gains, sea, use_reference, tau_offset, noise,
-             state.eta, state.nu, state.mu, state.theta, state.filt, state.sea, state.time,
-             state.segments, state.n_segments, state.offsets, state.ctrl, state.record, active)
+    _advance(
+        n_steps,
+        dt,
+        plant,
+        model,
+        gains,
+        sea,
+        use_reference,
+        tau_offset,
+        noise,
+        state.eta,
+        state.nu,
+        state.mu,
+        state.theta,
+        state.filt,
+        state.sea,
+        state.time,
+        state.segments,
+        state.n_segments,
+        state.offsets,
+        state.ctrl,
+        state.record,
+        active,
+    )

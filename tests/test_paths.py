@@ -1,0 +1,109 @@
+"""Path geometry (SPEC Sec. 10)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from usv_envs.paths import Path, line_path, make_path, paper_path, uturn_path, waypoint_path
+
+
+def test_paper_path_reconstruction_a():
+    p = paper_path()
+    s_kink = 300 + 200 * math.pi
+    ev = p.evaluate(np.array([0.0, 300.0, 300 + 100 * math.pi, s_kink + 1e-9]))
+    np.testing.assert_allclose(ev["x"], [-1000, -700, -500, -300], atol=1e-9)
+    np.testing.assert_allclose(ev["y"], [200, 200, 400, 600], atol=1e-9)
+    np.testing.assert_allclose(ev["chi"], [0, 0, math.pi / 2, math.radians(30)], atol=1e-9)
+    assert p.kinks() == [(pytest.approx(s_kink), pytest.approx(math.radians(30)))]
+    # curvature: +1/200 on A1 (left turn), -1/200 on A2, 0 on the legs
+    k = p.evaluate(np.array([100.0, 400.0, 800.0, 1500.0]))["kappa"]
+    np.testing.assert_allclose(k, [0, 1 / 200, -1 / 200, 0])
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        paper_path(),
+        uturn_path(),
+        line_path(),
+        waypoint_path([[0, 0], [500, 0], [500, 400], [0, 900]], 120),
+    ],
+)
+def test_continuity_and_unit_speed(path):
+    s = np.linspace(-50, path.length + 200, 20001)
+    ev = path.evaluate(s)
+    step = np.hypot(np.diff(ev["x"]), np.diff(ev["y"]))
+    assert np.all(step <= np.diff(s) * (1 + 1e-9))  # no jumps anywhere (a chord <= the arc)
+    near = np.zeros_like(step, dtype=bool)
+    for sk, _ in path.kinks():
+        near |= np.abs(s[1:] - sk) < 1.0
+    np.testing.assert_allclose(step[~near], np.diff(s)[~near], rtol=1e-6)  # |dp/ds| = 1
+    # tangent heading matches the direction of motion away from kinks
+    direction = np.arctan2(np.diff(ev["y"]), np.diff(ev["x"]))
+    mid = 0.5 * (ev["chi"][1:] + ev["chi"][:-1])
+    diff = np.angle(np.exp(1j * (direction - mid)))
+    assert np.max(np.abs(diff[~near])) < 1e-3
+
+
+def test_uturn_geometry():
+    p = uturn_path()
+    ev = p.evaluate(np.array([700.0, 700 + 200 * math.pi]))
+    np.testing.assert_allclose(ev["x"], [-300, -300], atol=1e-9)
+    np.testing.assert_allclose(ev["y"], [200, 600], atol=1e-9)
+    ((_s_k, jump),) = p.kinks()
+    assert jump == pytest.approx(math.radians(-30))
+
+
+def test_waypoint_path_arcs_are_tangent_and_signed():
+    wp = [[0, 0], [400, 0], [400, 400]]  # a left (CCW) 90 deg corner
+    p = waypoint_path(wp, radius=100)
+    assert p.kinks() == []
+    kappas = p.segments[:, 5]
+    assert kappas.tolist() == [0.0, 0.01, 0.0]
+    end = p.evaluate(p.length)
+    assert float(end["x"]) == pytest.approx(400) and float(end["y"]) == pytest.approx(400)
+    right = waypoint_path([[0, 0], [400, 0], [400, -400]], radius=100)
+    assert right.segments[1, 5] == pytest.approx(-0.01)
+
+
+def test_waypoint_path_rejects_bad_input():
+    with pytest.raises(ValueError, match="too short"):
+        waypoint_path([[0, 0], [50, 0], [50, 50]], radius=200)
+    with pytest.raises(ValueError, match="shape"):
+        waypoint_path([[0, 0]])
+    with pytest.raises(ValueError, match="differ"):
+        waypoint_path([[0, 0], [0, 0]])
+    with pytest.raises(ValueError, match="not one of"):
+        make_path("zigzag")
+
+
+def test_offset_paths():
+    p = paper_path()
+    # earth frame: a translated copy
+    ev = p.evaluate(400.0, offset=(0, 100), frame="earth")
+    base = p.evaluate(400.0)
+    assert float(ev["x"]) == pytest.approx(float(base["x"]))
+    assert float(ev["y"]) == pytest.approx(float(base["y"]) + 100)
+    # path frame on the first arc (kappa = 1/200): the left vessel runs at half speed
+    ev = p.evaluate(400.0, offset=(0, 100), frame="path")
+    assert float(ev["speed_factor"]) == pytest.approx(0.5)
+    ev = p.evaluate(400.0, offset=(0, -100), frame="path")
+    assert float(ev["speed_factor"]) == pytest.approx(1.5)
+
+
+def test_projection():
+    p = paper_path()
+    assert p.project((-1000, 200)) == pytest.approx(0.0, abs=1e-9)
+    assert p.project((-800, 260)) == pytest.approx(200.0, abs=1e-6)
+    assert p.project((-1000, 200), offset=(0, 100)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_path_pickles_and_compares():
+    import pickle
+
+    p = paper_path()
+    q = pickle.loads(pickle.dumps(p))
+    assert q == p and hash(q) == hash(p)
+    with pytest.raises(ValueError):
+        Path(np.zeros((1, 5)))

@@ -1,0 +1,80 @@
+"""Sea disturbance statistics (SPEC Sec. 3)."""
+
+import numpy as np
+import pytest
+
+from usv_envs.sea import sea_params, simulate_sea, stationary_covariance, van_loan
+
+
+@pytest.mark.parametrize("dt", [0.02, 0.05, 0.2])
+def test_stationary_std_is_step_independent(dt):
+    params = sea_params(dt)
+    rng = np.random.default_rng(123)
+    horizon = 60.0
+    samples = simulate_sea(params, rng, round(horizon / (dt / 2)), shape=(400,))
+    measured = samples.reshape(-1, 3).std(axis=0)
+    expected = params._replace(scale=1.0).stationary_std()
+    np.testing.assert_allclose(measured, expected, rtol=0.03)
+
+
+def test_stationary_std_formula():
+    # sigma = K_w sqrt(q / (4 zeta w0)) = 0.2552 sqrt(q) for the paper's filter.
+    p = sea_params(0.05, "literal_rad")
+    assert p.stationary_std()[0] == pytest.approx(0.2552 * np.sqrt(0.01), rel=1e-3)
+
+
+def test_van_loan_preserves_the_stationary_covariance():
+    for h in (0.01, 0.1, 0.5):
+        phi, qd = van_loan(0.3, 0.8, h)
+        p_inf = stationary_covariance(0.3, 0.8)
+        np.testing.assert_allclose(phi @ p_inf @ phi.T + qd, p_inf, rtol=1e-10, atol=1e-12)
+
+
+def test_spectral_peak_near_w0():
+    dt = 0.1
+    params = sea_params(dt)
+    rng = np.random.default_rng(7)
+    n = 8192
+    x = simulate_sea(params, rng, n, shape=(64,))[1:, :, 0]  # surge channel
+    spectrum = np.mean(np.abs(np.fft.rfft(x - x.mean(0), axis=0)) ** 2, axis=1)
+    freqs = 2 * np.pi * np.fft.rfftfreq(n, d=dt / 2)  # [rad/s]
+    # Smooth over neighbouring bins before locating the peak.
+    smooth = np.convolve(spectrum, np.ones(9) / 9, mode="same")
+    peak = freqs[1 + np.argmax(smooth[1:])]
+    assert peak == pytest.approx(params.w0, rel=0.15)
+
+
+def test_same_seed_same_realisation():
+    p = sea_params(0.05)
+    a = simulate_sea(p, np.random.default_rng(5), 500, shape=(3,))
+    b = simulate_sea(p, np.random.default_rng(5), 500, shape=(3,))
+    c = simulate_sea(p, np.random.default_rng(6), 500, shape=(3,))
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
+
+
+def test_channels_and_vessels_are_independent():
+    p = sea_params(0.05)
+    x = simulate_sea(p, np.random.default_rng(11), 4000, shape=(200,))
+    flat = x.reshape(-1, 3)
+    corr = np.corrcoef(flat.T)
+    assert np.all(np.abs(corr[np.triu_indices(3, 1)]) < 0.05)
+    # Vessel k against vessel k + 1, averaged over many pairs (one pair has few samples).
+    across = [np.corrcoef(x[:, k, 0], x[:, k + 1, 0])[0, 1] for k in range(199)]
+    assert abs(np.mean(across)) < 0.03
+
+
+def test_calibrated_expected_maxima_match_the_paper():
+    # E[max |tau/m|] over 500 s ~ 3.6 sigma + b (SPEC Sec. 3): 0.1, 0.1 m/s^2, 0.5 deg/s^2.
+    p = sea_params(0.05)
+    expected_max = 3.6 * p.stationary_std() + np.asarray(p.bias)
+    np.testing.assert_allclose(expected_max, [0.1, 0.1, np.radians(0.5)], rtol=0.05)
+
+
+def test_bad_sea_arguments():
+    with pytest.raises(ValueError, match="calibration"):
+        sea_params(0.05, "bogus")
+    with pytest.raises(ValueError, match="dt"):
+        sea_params(-1.0)
+    with pytest.raises(ValueError, match="scale"):
+        sea_params(0.05, scale=float("nan"))
