@@ -1,21 +1,32 @@
 """usv_envs: formation control of underactuated surface vessels as PettingZoo/Gymnasium envs."""
 
+from usv_envs import formation_v0
+from usv_envs.envs import EnvConfig, FormationParallelEnv, USVFormationEnv, USVPathFollowingEnv
 from usv_envs.formation_sim import FormationSim, SimConfig, default_offsets
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
 from usv_envs.paths import Path, line_path, make_path, paper_path, uturn_path, waypoint_path
+from usv_envs.registration import ENV_IDS, register_envs
 from usv_envs.sea import SeaParams, sea_params
 
 __version__ = "0.1.0"
 
+register_envs()
+
 __all__ = [
+    "ENV_IDS",
     "ControllerParams",
+    "EnvConfig",
+    "FormationParallelEnv",
     "FormationSim",
     "Path",
     "SeaParams",
     "SimConfig",
+    "USVFormationEnv",
+    "USVPathFollowingEnv",
     "VesselParams",
     "controller_params",
     "default_offsets",
+    "formation_v0",
     "line_path",
     "make_path",
     "model_pair",

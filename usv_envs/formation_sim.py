@@ -154,6 +154,7 @@ class FormationSim:
             st.eta[b] = eta0[k]
             st.nu[b] = nu0[k]
             st.time[b] = 0.0
+            st.energy[b] = 0.0
             if theta0 is None:
                 path = self.paths[b]
                 for i in range(self.n_vessels):

@@ -310,3 +310,15 @@ def make_path(spec: str | Path | Sequence[Sequence[float]]) -> Path:
             )
         return PATHS[spec]()
     return waypoint_path(spec)
+
+
+@njit(cache=True)
+def curvature_preview(seg, nseg, theta, lookahead, out):  # pragma: no cover - compiled
+    """Base-path curvature [1/m] at theta + each look-ahead distance [m].
+
+    seg (B, S, 6), nseg (B,), theta (B, N), lookahead (L,) -> out (B, N, L).
+    """
+    for b in range(theta.shape[0]):
+        for i in range(theta.shape[1]):
+            for k in range(lookahead.shape[0]):
+                out[b, i, k] = path_point(seg[b], nseg[b], theta[b, i] + lookahead[k])[3]

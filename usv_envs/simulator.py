@@ -72,6 +72,7 @@ class SimState(NamedTuple):
     filt: np.ndarray  # (B, N, 2) r_d filter states
     sea: np.ndarray  # (B, N, 3, 2) wave-filter states
     time: np.ndarray  # (B,) [s]
+    energy: np.ndarray  # (B, N) int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt [s]
     ctrl: np.ndarray  # (B, N, N_CTRL) controller output at the current state
     record: np.ndarray  # (B, N, N_RECORD) records of the last physics step
     segments: np.ndarray  # (B, S, 6) path segment tables (padded)
@@ -89,6 +90,7 @@ class SimState(NamedTuple):
             filt=np.zeros((b, n, 2)),
             sea=np.zeros((b, n, 3, 2)),
             time=np.zeros(b),
+            energy=np.zeros((b, n)),
             ctrl=np.zeros((b, n, N_CTRL)),
             record=np.zeros((b, n, N_RECORD)),
             segments=np.zeros((b, max_segments, 6)),
@@ -205,6 +207,7 @@ def _advance(
     st_filt,
     st_sea,
     st_time,
+    st_energy,
     seg,
     nseg,
     offsets,
@@ -232,6 +235,7 @@ def _advance(
                     tau_r += ctrl[b, i, 1]
                 tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
                 tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
+                st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
                 # Sea at t, t + dt/2, t + dt.
                 _sea_samples(sea_p, st_sea[b, i], noise, b, step, i, te)
                 y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
@@ -461,6 +465,7 @@ def advance(
         state.filt,
         state.sea,
         state.time,
+        state.energy,
         state.segments,
         state.n_segments,
         state.offsets,

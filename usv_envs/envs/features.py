@@ -1,0 +1,187 @@
+"""Observations, reward terms and termination checks over a FormationSim batch (B, N).
+
+Shared by the PettingZoo env, the Gymnasium envs and (batched) vector envs, so every env
+computes the same numbers from the same simulation state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from usv_envs.envs.config import EnvConfig
+from usv_envs.formation_sim import FormationSim
+from usv_envs.paths import curvature_preview
+
+# Normalisation scales (documented in the env docstring).
+POS_SCALE = 50.0  # path and formation errors [m]
+NBR_POS_SCALE = 200.0  # neighbour relative positions [m]
+NBR_VEL_SCALE = 5.0  # neighbour relative velocities [m/s]
+U_SCALE = 8.0  # surge [m/s]
+V_SCALE = 2.0  # sway [m/s]
+R_SCALE = 0.5  # yaw rate [rad/s]
+SURGE_ERR_SCALE = 2.0  # surge error [m/s]
+KAPPA_SCALE = 200.0  # curvature x 200 m (the paper's radius) [-]
+DIST_SCALE = np.array([1000.0, 1000.0, 10000.0])  # observer estimate [N, N, N m]
+OBS_LIMIT = 10.0  # every observation is clipped to [-10, 10]
+
+# Reward scales: each term is -w * min(error / scale, REWARD_CLIP).
+REWARD_ERR_SCALE = 10.0  # [m]
+REWARD_SPEED_SCALE = 1.0  # [m/s]
+REWARD_CLIP = 5.0
+
+# Termination thresholds.
+SPIN_OUT_RATE = 1.5  # |r| above this is a spin-out [rad/s]
+OVERSPEED = 25.0  # |(u, v)| above this is a blow-up [m/s]
+TERMINATION_REASONS = ("", "corridor", "spin_out", "overspeed", "non_finite")
+
+REWARD_TERMS = ("cross_track", "along_track", "formation", "speed", "effort", "team", "termination")
+
+
+def observation_names(cfg: EnvConfig) -> list[str]:
+    """Names of the per-agent observation entries, in order."""
+    names = ["cross_track", "along_track", "sin_heading_error", "cos_heading_error"]
+    names += [
+        "sin_heading_to_path",
+        "cos_heading_to_path",
+        "surge_error",
+        "surge",
+        "sway",
+        "yaw_rate",
+    ]
+    names += [f"curvature_{d:g}m" for d in cfg.lookahead]
+    names += ["formation_error_fwd", "formation_error_left"]
+    for k in range(1, cfg.n_vessels):
+        names += [
+            f"neighbour{k}_fwd",
+            f"neighbour{k}_left",
+            f"neighbour{k}_vfwd",
+            f"neighbour{k}_vleft",
+        ]
+    names += ["last_thrust", "last_torque"]
+    if cfg.observe_disturbance_estimate:
+        names += ["disturbance_estimate_u", "disturbance_estimate_v", "disturbance_estimate_r"]
+    if cfg.action_mode == "residual":
+        names += ["reference_thrust", "reference_torque"]
+    return names
+
+
+class Features:
+    """Computes observations, rewards and terminations for ``sim`` under ``cfg``."""
+
+    def __init__(self, cfg: EnvConfig, n_envs: int) -> None:
+        self.cfg = cfg
+        self.names = observation_names(cfg)
+        self.obs_dim = len(self.names)
+        n = cfg.n_vessels
+        self._lookahead = np.asarray(cfg.lookahead, dtype=np.float64)
+        self._kappa = np.empty((n_envs, n, len(cfg.lookahead)))
+        # Neighbour j of agent i, in index order with i left out.
+        self._nbr = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64)
+        self._limits = np.array([cfg.max_thrust, cfg.max_torque])
+
+    # ------------------------------------------------------------------ observations
+    def observations(self, sim: FormationSim, last_action: np.ndarray) -> np.ndarray:
+        """(B, N, obs_dim) float32 observations; non-finite values become 0, all clipped."""
+        cfg = self.cfg
+        st = sim.state
+        psi = st.eta[..., 2]
+        cos_p, sin_p = np.cos(psi), np.sin(psi)
+        u, v, r = st.nu[..., 0], st.nu[..., 1], st.nu[..., 2]
+        heading_to_path = psi - sim.ctrl("chi_d")
+        parts = [
+            sim.ctrl("y_e")[..., None] / POS_SCALE,
+            sim.ctrl("x_e")[..., None] / POS_SCALE,
+            np.sin(sim.ctrl("psi_t"))[..., None],
+            np.cos(sim.ctrl("psi_t"))[..., None],
+            np.sin(heading_to_path)[..., None],
+            np.cos(heading_to_path)[..., None],
+            ((u - sim.ctrl("u_d")) / SURGE_ERR_SCALE)[..., None],
+            (u / U_SCALE)[..., None],
+            (v / V_SCALE)[..., None],
+            (r / R_SCALE)[..., None],
+        ]
+        curvature_preview(st.segments, st.n_segments, st.theta, self._lookahead, self._kappa)
+        parts.append(self._kappa * KAPPA_SCALE)
+        fx, fy = sim.ctrl("form_x"), sim.ctrl("form_y")
+        parts.append(np.stack([cos_p * fx + sin_p * fy, -sin_p * fx + cos_p * fy], -1) / POS_SCALE)
+        if cfg.n_vessels > 1:
+            pos = st.eta[..., :2]
+            vel = np.stack([u * cos_p - v * sin_p, u * sin_p + v * cos_p], -1)
+            dp = pos[:, self._nbr] - pos[:, :, None]  # (B, N, N-1, 2)
+            dv = vel[:, self._nbr] - vel[:, :, None]
+            c, s = cos_p[..., None], sin_p[..., None]
+            rel = np.stack(
+                [
+                    (c * dp[..., 0] + s * dp[..., 1]) / NBR_POS_SCALE,
+                    (-s * dp[..., 0] + c * dp[..., 1]) / NBR_POS_SCALE,
+                    (c * dv[..., 0] + s * dv[..., 1]) / NBR_VEL_SCALE,
+                    (-s * dv[..., 0] + c * dv[..., 1]) / NBR_VEL_SCALE,
+                ],
+                -1,
+            )
+            parts.append(rel.reshape(*rel.shape[:2], -1))
+        parts.append(last_action)
+        if cfg.observe_disturbance_estimate:
+            hat = np.stack(
+                [sim.ctrl("tau_hat_u"), sim.ctrl("tau_hat_v"), sim.ctrl("tau_hat_r")], -1
+            )
+            parts.append(hat / DIST_SCALE)
+        if cfg.action_mode == "residual":
+            parts.append(sim.reference_tau / self._limits)
+        obs = np.concatenate(parts, axis=-1)
+        np.nan_to_num(obs, copy=False, nan=0.0, posinf=OBS_LIMIT, neginf=-OBS_LIMIT)
+        np.clip(obs, -OBS_LIMIT, OBS_LIMIT, out=obs)
+        return obs.astype(np.float32)
+
+    # ------------------------------------------------------------------ rewards
+    def rewards(
+        self, sim: FormationSim, energy_rate: np.ndarray, terminated: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """Named reward terms, each (B, N); ``total`` is their sum.
+
+        ``energy_rate`` is the mean of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 over the
+        env step; ``terminated`` (B,) adds the termination penalty to every agent of that env.
+        """
+        cfg = self.cfg
+
+        def err(x: np.ndarray, scale: float) -> np.ndarray:
+            e = np.minimum(np.abs(np.nan_to_num(x, nan=np.inf)) / scale, REWARD_CLIP)
+            return e
+
+        formation = err(sim.formation_error, REWARD_ERR_SCALE)
+        u_err = sim.state.nu[..., 0] - sim.ctrl("u_d")
+        terms = {
+            "cross_track": -cfg.w_cross_track * err(sim.ctrl("y_e"), REWARD_ERR_SCALE),
+            "along_track": -cfg.w_along_track * err(sim.ctrl("x_e"), REWARD_ERR_SCALE),
+            "formation": -cfg.w_formation * formation,
+            "speed": -cfg.w_speed * err(u_err, REWARD_SPEED_SCALE),
+            "effort": -cfg.w_effort * np.nan_to_num(energy_rate, nan=2.0),
+            "team": -cfg.w_team
+            * np.broadcast_to(formation.mean(axis=1, keepdims=True), formation.shape),
+            "termination": -cfg.termination_penalty
+            * np.broadcast_to(terminated[:, None], formation.shape).astype(np.float64),
+        }
+        terms["total"] = sum(terms[name] for name in REWARD_TERMS)
+        return terms
+
+    # ------------------------------------------------------------------ termination
+    def termination(self, sim: FormationSim) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(terminated (B,), reason code (B,) into TERMINATION_REASONS, vessel index (B,))."""
+        st = sim.state
+        n_envs = st.eta.shape[0]
+        reason = np.zeros(n_envs, dtype=np.int64)
+        vessel = np.full(n_envs, -1, dtype=np.int64)
+        checks = []
+        if self.cfg.corridor is not None:
+            checks.append((1, np.abs(sim.ctrl("y_e")) > self.cfg.corridor))
+        checks.append((2, np.abs(st.nu[..., 2]) > SPIN_OUT_RATE))
+        checks.append((3, np.hypot(st.nu[..., 0], st.nu[..., 1]) > OVERSPEED))
+        finite = (
+            np.isfinite(st.eta).all(-1) & np.isfinite(st.nu).all(-1) & np.isfinite(st.mu).all(-1)
+        )
+        checks.append((4, ~finite))
+        for code, bad in checks:  # later checks (more severe) win
+            hit = bad.any(axis=1)
+            reason[hit] = code
+            vessel[hit] = np.argmax(bad[hit], axis=1)
+        return reason > 0, reason, vessel

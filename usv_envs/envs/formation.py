@@ -1,0 +1,319 @@
+"""The PettingZoo parallel formation env (``usv_formation_v0``)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from usv_envs.envs.config import EnvConfig
+from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
+from usv_envs.envs.scenario import initial_state, max_random_segments, random_path, sim_config
+from usv_envs.formation_sim import FormationSim
+
+TRAIL_LENGTH = 4000  # rendered trail, in env steps
+
+
+class FormationParallelEnv(ParallelEnv):
+    """## Description
+
+    Several underactuated surface vessels (3-DOF surge/sway/yaw, Table 1 of Sun et al. 2022)
+    follow a path in a line-abreast virtual structure under a stochastic sea and a 10 % model
+    error. Vessel ``usv_0`` is the leader; every other vessel follows its own offset copy of the
+    path and is scored against the leader's virtual-structure point P_d(theta_0) + L_i. Inside
+    the env the paper's controller (LOS guidance, disturbance observer, surge law, corrected
+    heading law: SPEC Sec. 4-8) runs at every physics step; it is the reference policy.
+
+    ## Action Space
+
+    Per agent ``Box(-1, 1, (2,), float32)``: normalised (thrust, torque).
+
+    * ``action_mode="full"``: tau = a * (max_thrust, max_torque).
+    * ``action_mode="residual"`` (default): tau = tau_ref + a * residual_scale *
+      (max_thrust, max_torque), where tau_ref is the reference controller re-evaluated at every
+      physics step while the action is held. A zero action reproduces the paper controller.
+
+    The applied input is then saturated at (max_thrust, max_torque). An env step lasts
+    ``decimation`` physics steps of ``dt``: default 5 x 0.05 s in residual mode (the reference
+    keeps running at 20 Hz underneath) and 2 x 0.05 s in full mode, because the agent's period
+    is the control period there and SPEC Sec. 12b shows the heading loop losing damping when
+    the input is held for 0.2 s or more. Actions outside [-1, 1] are clipped; NaN/inf or
+    wrongly shaped actions, and missing or unknown agents, raise ``ValueError`` and change
+    nothing.
+
+    ## Observation Space
+
+    Per agent ``Box(-10, 10, (obs_dim,), float32)``, in the agent's own frame, clipped to
+    [-10, 10] (``env.unwrapped.observation_names`` lists them):
+
+    | entries | meaning | scale |
+    |---|---|---|
+    | cross_track, along_track | y_e, x_e on the vessel's own offset path | / 50 m |
+    | sin/cos_heading_error | psi - psi_d (LOS desired heading) | - |
+    | sin/cos_heading_to_path | psi - chi_d (path tangent) | - |
+    | surge_error | u - u_d | / 2 m/s |
+    | surge, sway, yaw_rate | u, v, r | / 8 m/s, 2 m/s, 0.5 rad/s |
+    | curvature_{d}m | curvature at theta + d, each d in ``lookahead`` | x 200 m |
+    | formation_error_fwd/left | offset from the leader's structure point | / 50 m |
+    | neighbour{k}_fwd/left | other vessel k (index order), relative position | / 200 m |
+    | neighbour{k}_vfwd/vleft | its relative velocity | / 5 m/s |
+    | last_thrust, last_torque | the previous action | - |
+    | disturbance_estimate_u/v/r | observer estimate (if observed) | / 1, 1, 10 kN(m) |
+    | reference_thrust/torque | tau_ref / limits (residual mode only) | - |
+
+    ``state()`` concatenates all agents' observations and the elapsed episode fraction, for
+    centralised critics (``state_space``).
+
+    ## Rewards
+
+    Per agent and env step, a sum of named terms, each reported in ``info`` as
+    ``reward_<term>`` (they add up to the reward):
+
+    * ``cross_track`` = -w_cross_track min(|y_e| / 10 m, 5)
+    * ``along_track`` = -w_along_track min(|x_e| / 10 m, 5)
+    * ``formation`` = -w_formation min(e_f / 10 m, 5), e_f the formation error
+    * ``speed`` = -w_speed min(|u - u_d| / 1 m/s, 5)
+    * ``effort`` = -w_effort mean over the step of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2
+    * ``team`` = -w_team mean over vessels of min(e_f / 10 m, 5) (shared)
+    * ``termination`` = -termination_penalty on the step that terminates the episode
+
+    ## Starting State
+
+    ``scenario="paper"``: every vessel at the start of ``path`` with its heading and 10 m/s
+    (for the paper path (-1000, 200) m, heading east; SPEC Sec. 11), path parameters at their
+    projections, observers at tau_hat = 0; the sea starts from its stationary distribution.
+    ``scenario="random"``: each reset draws from the env's RNG a waypoint path (legs, corner
+    turns to either side and radii in the ``random_*`` ranges), each vessel near its own
+    structure point (position, heading and surge scatter) and a sea realisation.
+
+    ## Episode End
+
+    Truncation after ``max_cycles`` env steps (default ``episode_time`` / agent period:
+    500 s for paper, 250 s for random). Termination, for all agents at once, when a vessel
+    leaves the ``corridor`` (|y_e| > corridor m; None disables), spins out (|r| > 1.5 rad/s),
+    exceeds 25 m/s or its state stops being finite; ``info["termination_reason"]`` says which
+    (``corridor``, ``spin_out``, ``overspeed``, ``non_finite``) and ``info["terminated_by"]``
+    names the vessel.
+
+    ## Arguments
+
+    Flat keyword arguments, validated at construction (an unknown key raises an error that
+    lists the valid ones): ``n_vessels`` (3), ``scenario`` (paper | random), ``path`` (paper |
+    uturn | line | waypoints | Path), ``formation`` (offsets or None), ``offset_frame`` (earth |
+    path; default earth for paper, path for random), ``sea_state`` (calm | paper |
+    paper_literal | paper_literal_rad), ``sea_scale``, ``model_error`` (controller | plant |
+    none), ``mass_factor``, ``damping_factor``, ``observer``, ``sync_gain``, ``rd_source``,
+    ``action_mode`` (full | residual), ``residual_scale`` (0.2), ``max_thrust`` (7000 N),
+    ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``, ``max_cycles``,
+    ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
+    ``termination_penalty``, ``observe_disturbance_estimate``, ``lookahead``, ``random_*``
+    ranges, ``render_mode`` (human | rgb_array). See ``usv_envs.envs.config.EnvConfig``.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {
+        "name": "usv_formation_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 20,
+        "is_parallelizable": True,
+    }
+    _fixed: Mapping[str, Any] = {}
+
+    def __init__(self, **kwargs: Any) -> None:
+        cfg = EnvConfig.from_kwargs(kwargs, fixed=self._fixed)
+        self.cfg = cfg
+        self.render_mode = cfg.render_mode
+        self.max_cycles = cfg.cycles
+        self._sim_config = sim_config(cfg)
+        segments = max_random_segments(cfg) if cfg.scenario == "random" else None
+        self.sim = FormationSim(self._sim_config, n_envs=1, max_segments=segments)
+        self.features = Features(cfg, n_envs=1)
+        self.observation_names = self.features.names
+        n = cfg.n_vessels
+        self.possible_agents = [f"usv_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        obs_box = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (self.features.obs_dim,), np.float32)
+        self._observation_spaces = {a: obs_box for a in self.possible_agents}
+        act_box = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._action_spaces = {a: act_box for a in self.possible_agents}
+        self.observation_spaces = self._observation_spaces
+        self.action_spaces = self._action_spaces
+        self.state_space = spaces.Box(
+            -OBS_LIMIT, OBS_LIMIT, (n * self.features.obs_dim + 1,), np.float32
+        )
+        limits = np.array([cfg.max_thrust, cfg.max_torque])
+        self._residual = cfg.action_mode == "residual"
+        self._action_scale = limits * (cfg.residual_scale if self._residual else 1.0)
+        self._last_action = np.zeros((1, n, 2))
+        self._obs = np.zeros((1, n, self.features.obs_dim), np.float32)
+        self._energy_prev = np.zeros((1, n))
+        self._cycle = 0
+        self._trail: list[np.ndarray] = []
+        self._renderer = None
+        self.np_random: np.random.Generator | None = None
+        self._np_random_seed: int | None = None
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._action_spaces[agent]
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        if seed is not None or self.np_random is None:
+            self.np_random, self._np_random_seed = seeding.np_random(seed)
+        rng = self.np_random
+        cfg = self.cfg
+        if cfg.scenario == "random":
+            self.sim.set_path(0, random_path(cfg, rng))
+        eta0, nu0 = initial_state(cfg, self._sim_config, self.sim.paths[0], rng)
+        self.sim.reset([rng], eta0[None], nu0[None])
+        self.agents = list(self.possible_agents)
+        self._cycle = 0
+        self._last_action[:] = 0.0
+        self._energy_prev[:] = 0.0
+        self._obs = self.features.observations(self.sim, self._last_action)
+        self._trail = [np.array(self.sim.state.eta[0, :, :2])]
+        infos = self._infos(None, "", -1)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs_dict(), infos
+
+    def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        action = self._validate(actions)
+        cfg = self.cfg
+        self.sim.step(
+            (action * self._action_scale)[None],
+            self._residual,
+            cfg.steps_per_action,
+            [self.np_random],
+        )
+        self._cycle += 1
+        self._last_action[0] = action
+        energy = self.sim.state.energy
+        energy_rate = (energy - self._energy_prev) / cfg.agent_period
+        self._energy_prev[:] = energy
+        terminated_b, reason_b, vessel_b = self.features.termination(self.sim)
+        terms = self.features.rewards(self.sim, energy_rate, terminated_b)
+        self._obs = self.features.observations(self.sim, self._last_action)
+        terminated = bool(terminated_b[0])
+        truncated = (not terminated) and self._cycle >= self.max_cycles
+        reason = TERMINATION_REASONS[int(reason_b[0])]
+        by = int(vessel_b[0])
+        agents = self.agents
+        obs = self._obs_dict()
+        rewards = {a: float(terms["total"][0, i]) for i, a in enumerate(agents)}
+        infos = self._infos(terms, reason, by)
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        if self.render_mode is not None:
+            self._trail.append(np.array(self.sim.state.eta[0, :, :2]))
+            del self._trail[:-TRAIL_LENGTH]
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        frac = np.float32(min(self._cycle / self.max_cycles, 1.0))
+        return np.concatenate([self._obs[0].reshape(-1), [frac]]).astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from usv_envs.rendering import FormationRenderer
+
+            self._renderer = FormationRenderer(self.render_mode)
+        return self._renderer.draw(self)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ helpers
+    def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """(N, 2) clipped actions; raises ValueError (and changes nothing) on bad input."""
+        if not isinstance(actions, Mapping):
+            raise ValueError(
+                f"actions must be a dict mapping each agent to an array of shape (2,), "
+                f"got {type(actions).__name__}"
+            )
+        missing = [a for a in self.agents if a not in actions]
+        unknown = [a for a in actions if a not in self.agents]
+        if missing or unknown:
+            raise ValueError(
+                f"actions must have exactly the live agents {self.agents}; "
+                f"missing {missing}, unknown {unknown}"
+            )
+        out = np.empty((len(self.possible_agents), 2))
+        for i, agent in enumerate(self.possible_agents):
+            try:
+                a = np.asarray(actions[agent], dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(
+                    f"action of {agent} must be numeric with shape (2,): {exc}"
+                ) from None
+            if a.shape != (2,):
+                raise ValueError(f"action of {agent} must have shape (2,), got shape {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"action of {agent} must be finite, got {a.tolist()}")
+            out[i] = a
+        return np.clip(out, -1.0, 1.0)
+
+    def _obs_dict(self) -> dict[str, np.ndarray]:
+        return {a: self._obs[0, i] for i, a in enumerate(self.possible_agents)}
+
+    def _infos(self, terms: dict | None, reason: str, by: int) -> dict[str, dict]:
+        sim = self.sim
+        st = sim.state
+        rec = st.record[0]
+        c = sim.ctrl
+        x_e, y_e, psi_t = c("x_e")[0], c("y_e")[0], c("psi_t")[0]
+        form = sim.formation_error[0]
+        speed = np.hypot(st.nu[0, :, 0], st.nu[0, :, 1])
+        t = float(st.time[0])
+        by_name = self.possible_agents[by] if by >= 0 else ""
+        infos = {}
+        for i, agent in enumerate(self.possible_agents):
+            info = {
+                "time": t,
+                "cross_track_error": float(y_e[i]),
+                "along_track_error": float(x_e[i]),
+                "formation_error": float(form[i]),
+                "heading_error": float(psi_t[i]),
+                "speed": float(speed[i]),
+                "tau": rec[i, 0:2].copy(),
+                "tau_reference": st.ctrl[0, i, 0:2].copy(),
+                "disturbance": rec[i, 2:5].copy(),
+                "disturbance_estimate": rec[i, 5:8].copy(),
+                "external_disturbance": rec[i, 8:11].copy(),
+                "control_energy": float(st.energy[0, i]),
+                "termination_reason": reason,
+                "terminated_by": by_name,
+            }
+            if terms is not None:
+                for name in REWARD_TERMS:
+                    info[f"reward_{name}"] = float(terms[name][0, i])
+            infos[agent] = info
+        return infos
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
