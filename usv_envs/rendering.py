@@ -102,8 +102,8 @@ class FormationRenderer:
         y_e = np.abs(sim.ctrl("y_e")[0])
         form = sim.formation_error[0]
         hud = (
-            f"t = {st.time[0]:6.1f} s   max |y_e| = {np.nanmax(y_e):6.2f} m   "
-            f"mean formation error = {np.nanmean(form):6.2f} m   ({env.cfg.action_mode})"
+            f"t {st.time[0]:6.1f} s | max |y_e| {np.nanmax(y_e):6.2f} m | "
+            f"mean formation err {np.nanmean(form):6.2f} m | {env.cfg.action_mode}"
         )
         ax.set_title(hud, fontsize=8, family="monospace")
         ax.grid(alpha=0.25)

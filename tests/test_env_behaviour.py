@@ -1,0 +1,204 @@
+"""Behaviour of the formation env: determinism, pickling, bad input, physics, rewards."""
+
+import argparse
+import pickle
+
+import numpy as np
+import pytest
+
+from baselines.policies import EnvReferencePolicy
+from baselines.reproduce import add_arguments, run
+from usv_envs import formation_v0
+from usv_envs.dynamics import steady_surge_speed
+from usv_envs.envs.features import REWARD_TERMS
+
+
+def _rollout(env, n_steps, seed, action_seed=0):
+    rng = np.random.default_rng(action_seed)
+    actions = rng.uniform(-1, 1, size=(n_steps, len(env.possible_agents), 2)).astype(np.float32)
+    obs, _ = env.reset(seed=seed)
+    out_obs, out_rew = [np.stack(list(obs.values()))], []
+    for k in range(n_steps):
+        if not env.agents:
+            env.reset()
+        obs, rew, *_ = env.step({a: actions[k, i] * 0.3 for i, a in enumerate(env.agents)})
+        out_obs.append(np.stack(list(obs.values())))
+        out_rew.append(np.array(list(rew.values())))
+    return np.array(out_obs), np.array(out_rew)
+
+
+@pytest.mark.parametrize("mode", ["full", "residual"])
+def test_same_seed_same_1000_steps(mode):
+    kwargs = {"scenario": "random", "action_mode": mode, "max_cycles": 400}
+    a = _rollout(formation_v0.parallel_env(**kwargs), 1000, seed=7)
+    b = _rollout(formation_v0.parallel_env(**kwargs), 1000, seed=7)
+    c = _rollout(formation_v0.parallel_env(**kwargs), 1000, seed=8)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_pickle_round_trip_mid_episode_continues_identically():
+    env = formation_v0.parallel_env(scenario="random")
+    env.reset(seed=11)
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, size=(60, 3, 2))
+    for k in range(30):
+        env.step({a: actions[k, i] for i, a in enumerate(env.agents)})
+    clone = pickle.loads(pickle.dumps(env))
+    for k in range(30, 60):
+        o1, r1, *_ = env.step({a: actions[k, i] for i, a in enumerate(env.agents)})
+        o2, r2, *_ = clone.step({a: actions[k, i] for i, a in enumerate(clone.agents)})
+        for agent in o1:
+            np.testing.assert_array_equal(o1[agent], o2[agent])
+            assert r1[agent] == r2[agent]
+
+
+def _state(env):
+    return {k: np.array(v) for k, v in env.sim.state._asdict().items()}, env._cycle
+
+
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [
+        ({"usv_0": [np.nan, 0.0]}, "usv_0 must be finite"),
+        ({"usv_1": [np.inf, 0.0]}, "usv_1 must be finite"),
+        ({"usv_2": [0.0, 0.0, 0.0]}, r"usv_2 must have shape \(2,\)"),
+        ({"usv_0": [[0.0, 0.0]]}, r"usv_0 must have shape \(2,\)"),
+        ({"usv_0": "fast"}, "usv_0 must be numeric"),
+    ],
+)
+def test_bad_actions_raise_and_change_nothing(bad, message):
+    env = formation_v0.parallel_env(scenario="random")
+    env.reset(seed=5)
+    good = {a: np.array([0.1, -0.2]) for a in env.agents}
+    env.step(good)
+    twin = pickle.loads(pickle.dumps(env))
+    before, cycle = _state(env)
+    with pytest.raises(ValueError, match=message):
+        env.step({**good, **bad})
+    after, cycle_after = _state(env)
+    assert cycle == cycle_after
+    for key in before:
+        np.testing.assert_array_equal(before[key], after[key])
+    # a rejected step followed by a valid one equals the valid one alone
+    o1, r1, *_ = env.step(good)
+    o2, r2, *_ = twin.step(good)
+    for a in o1:
+        np.testing.assert_array_equal(o1[a], o2[a])
+        assert r1[a] == r2[a]
+
+
+def test_missing_and_unknown_agents_are_rejected():
+    env = formation_v0.parallel_env()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"missing \['usv_2'\]"):
+        env.step({"usv_0": [0, 0], "usv_1": [0, 0]})
+    with pytest.raises(ValueError, match=r"unknown \['usv_9'\]"):
+        env.step({"usv_0": [0, 0], "usv_1": [0, 0], "usv_2": [0, 0], "usv_9": [0, 0]})
+    with pytest.raises(ValueError, match="must be a dict"):
+        env.step([[0, 0]] * 3)
+
+
+def test_constant_full_thrust_reaches_the_predicted_steady_speed():
+    tau_u = 3000.0
+    env = formation_v0.parallel_env(
+        sea_state="calm", path="line", n_vessels=1, action_mode="full", max_cycles=2000
+    )
+    env.reset(seed=0)
+    for _ in range(600):  # 120 s
+        _, _, _, _, infos = env.step({"usv_0": np.array([tau_u / 7000.0, 0.0])})
+    assert infos["usv_0"]["speed"] == pytest.approx(steady_surge_speed(tau_u), rel=1e-6)
+    assert abs(infos["usv_0"]["cross_track_error"]) < 1e-9
+
+
+def test_reward_terms_add_up_and_are_reported():
+    env = formation_v0.parallel_env(scenario="random", w_team=0.5)
+    env.reset(seed=2)
+    for _ in range(20):
+        _, rewards, _, _, infos = env.step({a: np.array([0.2, -0.1]) for a in env.agents})
+    for agent, reward in rewards.items():
+        terms = [infos[agent][f"reward_{t}"] for t in REWARD_TERMS]
+        assert reward == pytest.approx(sum(terms), abs=1e-12)
+        assert infos[agent]["reward_effort"] < 0
+        assert infos[agent]["reward_team"] < 0
+
+
+def test_step_info_contents():
+    env = formation_v0.parallel_env()
+    env.reset(seed=1)
+    _, _, _, _, infos = env.step({a: np.zeros(2) for a in env.agents})
+    info = infos["usv_1"]
+    for key in (
+        "time",
+        "cross_track_error",
+        "along_track_error",
+        "formation_error",
+        "heading_error",
+        "speed",
+    ):
+        assert isinstance(info[key], float)
+    assert info["time"] == pytest.approx(0.25)
+    assert info["tau"].shape == (2,) and info["disturbance"].shape == (3,)
+    assert info["disturbance_estimate"].shape == (3,)
+    assert info["cross_track_error"] == pytest.approx(-100, abs=5)  # starts 100 m right of its path
+
+
+def _reproduction(horizon):
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    return run(parser.parse_args(["--seed", "1", "--horizon", str(horizon)]))[0]
+
+
+def test_zero_residual_reproduces_the_paper_run_exactly():
+    traj = _reproduction(50.05)  # logs the state at t = 0, 0.05, ..., 50.0
+    env = formation_v0.parallel_env(action_mode="residual")
+    env.reset(seed=1)
+    for k in range(200):  # 200 env steps of 5 x 0.05 s
+        env.step({a: np.zeros(2) for a in env.agents})
+        np.testing.assert_array_equal(env.sim.state.eta[0], traj.eta[5 * (k + 1)])
+        np.testing.assert_array_equal(env.sim.state.nu[0], traj.nu[5 * (k + 1)])
+
+
+def test_reference_policy_in_full_mode_reproduces_the_paper_run():
+    traj = _reproduction(50.05)
+    env = formation_v0.parallel_env(action_mode="full", decimation=1)
+    policy = EnvReferencePolicy(env)
+    env.reset(seed=1)
+    for k in range(1000):
+        env.step(policy.actions())
+        # tau -> a = tau / limit -> a * limit differs from tau in the last bit at most
+        np.testing.assert_allclose(env.sim.state.eta[0], traj.eta[k + 1], rtol=0, atol=1e-9)
+
+
+def test_corridor_termination_reports_the_reason_and_vessel():
+    env = formation_v0.parallel_env(action_mode="full", corridor=20.0, sea_state="calm")
+    env.reset(seed=0)
+    # followers start 100 m off their paths: the first step ends the episode
+    _, _, terms, truncs, infos = env.step({a: np.zeros(2) for a in env.agents})
+    assert all(terms.values()) and not any(truncs.values())
+    assert infos["usv_0"]["termination_reason"] == "corridor"
+    assert infos["usv_0"]["terminated_by"] == "usv_1"
+    assert infos["usv_0"]["reward_termination"] == -50.0
+    assert env.agents == []
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step({})
+
+
+def test_spin_out_is_a_termination():
+    env = formation_v0.parallel_env(action_mode="full", n_vessels=1, corridor=None)
+    env.reset(seed=0)
+    for _ in range(400):
+        _, _, terms, truncs, infos = env.step({"usv_0": np.array([1.0, 1.0])})
+        if terms["usv_0"] or truncs["usv_0"]:
+            break
+    assert terms["usv_0"]
+    assert infos["usv_0"]["termination_reason"] == "spin_out"
+
+
+def test_truncation_at_max_cycles():
+    env = formation_v0.parallel_env(max_cycles=3)
+    env.reset(seed=0)
+    for k in range(3):
+        _, _, terms, truncs, _ = env.step({a: np.zeros(2) for a in env.agents})
+        assert not any(terms.values())
+        assert all(truncs.values()) == (k == 2)

@@ -1,0 +1,73 @@
+"""Constructor arguments are validated at construction."""
+
+import pytest
+
+from usv_envs import formation_v0
+from usv_envs.envs import ConfigError, EnvConfig
+
+
+def test_unknown_key_lists_the_valid_ones():
+    with pytest.raises(TypeError, match="unknown argument") as err:
+        formation_v0.parallel_env(n_vesels=3)
+    assert "n_vessels" in str(err.value) and "action_mode" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"n_vessels": 0}, "n_vessels=0: must be >= 1"),
+        ({"n_vessels": 2.5}, "must be an integer"),
+        ({"scenario": "storm"}, "scenario='storm': must be one of"),
+        ({"action_mode": "torque"}, "action_mode"),
+        ({"sea_state": "rough"}, "sea_state"),
+        ({"dt": 0.0}, "dt=0.0: must be > 0"),
+        ({"dt": float("nan")}, "must be finite"),
+        ({"dt": 2.0}, "too coarse"),
+        ({"max_thrust": -1.0}, "max_thrust"),
+        ({"corridor": 0.0}, "corridor"),
+        ({"decimation": 0}, "decimation"),
+        ({"max_cycles": 0}, "max_cycles"),
+        ({"residual_scale": -0.1}, "residual_scale"),
+        ({"formation": [(0, 0), (0, 50)]}, "needs 3 offsets"),
+        ({"formation": [(0, 0), (0, 50), "x"]}, "formation"),
+        ({"path": "zigzag"}, "path='zigzag'"),
+        ({"path": 5}, "path=5"),
+        ({"random_radius": (400, 100)}, "random_radius"),
+        ({"render_mode": "ascii"}, "render_mode"),
+        ({"observer": "yes"}, "observer"),
+        ({"lookahead": ()}, "lookahead"),
+        ({"sea_scale": -1}, "sea_scale"),
+        ({"w_formation": "high"}, "w_formation"),
+    ],
+)
+def test_bad_values_say_which_and_why(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        formation_v0.parallel_env(**kwargs)
+
+
+def test_path_frame_formation_wider_than_the_turns_is_rejected():
+    with pytest.raises(ValueError, match="wider than the tightest turn"):
+        formation_v0.parallel_env(offset_frame="path", formation=[(0, 0), (0, 250), (0, -250)])
+
+
+def test_config_error_is_both_value_and_type_error():
+    assert issubclass(ConfigError, ValueError) and issubclass(ConfigError, TypeError)
+
+
+def test_defaults_follow_the_spec():
+    cfg = EnvConfig.from_kwargs({})
+    assert cfg.steps_per_action == 5 and cfg.agent_period == pytest.approx(0.25)
+    assert EnvConfig.from_kwargs({"action_mode": "full"}).steps_per_action == 2
+    assert cfg.cycles == 2000  # 500 s
+    assert cfg.frame == "earth"
+    assert EnvConfig.from_kwargs({"scenario": "random"}).frame == "path"
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 12])
+def test_every_n_has_a_working_default_formation(n):
+    for scenario in ("paper", "random"):
+        env = formation_v0.parallel_env(n_vessels=n, scenario=scenario)
+        obs, _ = env.reset(seed=0)
+        assert len(obs) == n
+        offsets = env.sim.state.offsets[0]
+        assert len({tuple(o) for o in offsets}) == n  # distinct structure points
