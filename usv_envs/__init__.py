@@ -2,6 +2,7 @@
 
 from usv_envs import formation_v0
 from usv_envs.envs import EnvConfig, FormationParallelEnv, USVFormationEnv, USVPathFollowingEnv
+from usv_envs.envs.vector import FormationVectorEnv
 from usv_envs.formation_sim import FormationSim, SimConfig, default_offsets
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
 from usv_envs.paths import Path, line_path, make_path, paper_path, uturn_path, waypoint_path
@@ -18,6 +19,7 @@ __all__ = [
     "EnvConfig",
     "FormationParallelEnv",
     "FormationSim",
+    "FormationVectorEnv",
     "Path",
     "SeaParams",
     "SimConfig",

@@ -1,0 +1,101 @@
+"""The batched vector env agrees exactly with single envs and validates its input."""
+
+import numpy as np
+import pytest
+
+from usv_envs import FormationVectorEnv, formation_v0
+
+
+def _single_rollout(kwargs, seed, actions):
+    env = formation_v0.parallel_env(**kwargs)
+    obs, _ = env.reset(seed=seed)
+    out_obs, out_rew, out_done = [np.stack(list(obs.values()))], [], []
+    for a in actions:
+        if not env.agents:
+            obs, _ = env.reset()
+            out_obs[-1] = (out_obs[-1], np.stack(list(obs.values())))
+        obs, rew, term, trunc, _ = env.step({ag: a[i] for i, ag in enumerate(env.agents)})
+        out_obs.append(np.stack(list(obs.values())))
+        out_rew.append(np.array(list(rew.values())))
+        out_done.append(any(term.values()) or any(trunc.values()))
+    return out_obs, np.array(out_rew), np.array(out_done)
+
+
+@pytest.mark.parametrize("mode", ["full", "residual"])
+@pytest.mark.parametrize("scenario", ["paper", "random"])
+def test_sub_envs_equal_single_envs_seeded_seed_plus_i(mode, scenario):
+    kwargs = {"scenario": scenario, "action_mode": mode, "max_cycles": 25}
+    n_envs, n_steps = 3, 60
+    actions = np.random.default_rng(1).uniform(-1, 1, size=(n_steps, n_envs, 3, 2)) * 0.5
+    venv = FormationVectorEnv(n_envs, **kwargs)
+    obs, _ = venv.reset(seed=100)
+    v_obs, v_final, v_rew, v_done = [obs], [], [], []
+    for k in range(n_steps):
+        obs, rew, term, trunc, info = venv.step(actions[k])
+        v_obs.append(obs)
+        v_final.append(info.get("final_obs"))
+        v_rew.append(rew)
+        v_done.append(term | trunc)
+    for b in range(n_envs):
+        s_obs, s_rew, s_done = _single_rollout(kwargs, 100 + b, actions[:, b])
+        np.testing.assert_array_equal(s_rew, np.array(v_rew)[:, b])
+        np.testing.assert_array_equal(s_done, np.array(v_done)[:, b])
+        np.testing.assert_array_equal(
+            s_obs[0] if not isinstance(s_obs[0], tuple) else s_obs[0][0], v_obs[0][b]
+        )
+        for k in range(n_steps):
+            single = s_obs[k + 1]
+            if isinstance(single, tuple):  # episode ended here: final obs, then the reset obs
+                np.testing.assert_array_equal(single[0], v_final[k][b])
+                np.testing.assert_array_equal(single[1], v_obs[k + 1][b])
+            else:
+                np.testing.assert_array_equal(single, v_obs[k + 1][b])
+    assert np.array(v_done).any()  # auto-reset was exercised
+
+
+def test_batched_infos_and_spaces():
+    venv = FormationVectorEnv(4, scenario="random")
+    obs, info = venv.reset(seed=0)
+    assert obs.shape == (4, 3, venv.obs_dim) and obs.dtype == np.float32
+    assert venv.observation_space.contains(obs)
+    obs, rew, term, trunc, info = venv.step(np.zeros((4, 3, 2), np.float32))
+    assert rew.shape == (4, 3) and term.shape == (4,) and trunc.shape == (4,)
+    assert info["formation_error"].shape == (4, 3) and info["tau"].shape == (4, 3, 2)
+    total = sum(info[k] for k in info if k.startswith("reward_"))
+    np.testing.assert_allclose(total, rew, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("actions", "message"),
+    [
+        (np.zeros((2, 3, 2)), r"shape \(4, 3, 2\)"),
+        (np.zeros((4, 3)), r"shape \(4, 3, 2\)"),
+        (np.full((4, 3, 2), np.nan), "env 0, agent usv_0"),
+        ("go", "numeric"),
+    ],
+)
+def test_bad_actions_raise_and_change_nothing(actions, message):
+    venv = FormationVectorEnv(4, scenario="random")
+    venv.reset(seed=0)
+    before = {k: np.array(v) for k, v in venv.sim.state._asdict().items()}
+    if isinstance(actions, np.ndarray) and actions.shape == (4, 3, 2) and np.isnan(actions).all():
+        actions = np.zeros((4, 3, 2))
+        actions[2, 1, 0] = np.inf
+        message = "env 2, agent usv_1"
+    with pytest.raises(ValueError, match=message):
+        venv.step(actions)
+    for k, v in venv.sim.state._asdict().items():
+        np.testing.assert_array_equal(before[k], v)
+
+
+def test_seed_list_and_rng_independence():
+    a = FormationVectorEnv(2, scenario="random")
+    obs_a, _ = a.reset(seed=[5, 9])
+    b = FormationVectorEnv(1, scenario="random")
+    obs_b, _ = b.reset(seed=9)
+    np.testing.assert_array_equal(obs_a[1], obs_b[0])
+    assert not np.array_equal(obs_a[0], obs_a[1])
+    with pytest.raises(ValueError, match="need 2 seeds"):
+        a.reset(seed=[1, 2, 3])
+    with pytest.raises(ValueError, match="num_envs"):
+        FormationVectorEnv(0)

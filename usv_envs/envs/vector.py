@@ -1,0 +1,179 @@
+"""FormationVectorEnv: many independent formation envs stepped in one batched call."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+
+from usv_envs.envs.config import EnvConfig
+from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
+from usv_envs.envs.scenario import initial_state, max_random_segments, random_path, sim_config
+from usv_envs.formation_sim import FormationSim
+
+
+class FormationVectorEnv:
+    """``num_envs`` formation envs (``usv_formation_v0`` semantics) in one batch.
+
+    Arrays have leading axes (num_envs, n_vessels). ``reset(seed=s)`` seeds sub-env i with
+    ``s + i``: sub-env i then behaves exactly like ``formation_v0.parallel_env(**kwargs)``
+    reset with ``seed=s + i`` and, after each episode end, reset again without a seed (its
+    generator carries on). A list of seeds seeds each sub-env explicitly.
+
+    ``step(actions)`` takes float actions of shape (num_envs, n_vessels, 2) in [-1, 1] and
+    returns ``obs`` (num_envs, n_vessels, obs_dim) float32, ``rewards`` (num_envs, n_vessels),
+    ``terminations`` and ``truncations`` (num_envs,) and ``infos``: a dict of batched arrays
+    (the per-agent info of the formation env, one array per key; ``termination_reason`` as
+    an int code into ``TERMINATION_REASONS``). Finished sub-envs reset automatically; their
+    last observation and info are in ``infos["final_obs"]`` and ``infos["final_info"]``
+    (rows valid where ``infos["_final"]`` is True). Bad actions raise ``ValueError`` and change
+    nothing.
+    """
+
+    metadata = {"name": "usv_formation_vector_v0"}
+
+    def __init__(self, num_envs: int, **kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("FormationVectorEnv does not render; use formation_v0.parallel_env")
+        cfg = EnvConfig.from_kwargs(kwargs)
+        self.cfg = cfg
+        self.num_envs = num_envs
+        self.n_vessels = cfg.n_vessels
+        self.max_cycles = cfg.cycles
+        self._sim_config = sim_config(cfg)
+        segments = max_random_segments(cfg) if cfg.scenario == "random" else None
+        self.sim = FormationSim(self._sim_config, n_envs=num_envs, max_segments=segments)
+        self.features = Features(cfg, n_envs=num_envs)
+        self.observation_names = self.features.names
+        self.obs_dim = self.features.obs_dim
+        b, n = num_envs, cfg.n_vessels
+        self.single_observation_space = spaces.Box(
+            -OBS_LIMIT, OBS_LIMIT, (self.obs_dim,), np.float32
+        )
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (b, n, self.obs_dim), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (b, n, 2), np.float32)
+        limits = np.array([cfg.max_thrust, cfg.max_torque])
+        self._residual = cfg.action_mode == "residual"
+        self._action_scale = limits * (cfg.residual_scale if self._residual else 1.0)
+        self._last_action = np.zeros((b, n, 2))
+        self._energy_prev = np.zeros((b, n))
+        self._cycles = np.zeros(b, dtype=np.int64)
+        self._obs = np.zeros((b, n, self.obs_dim), np.float32)
+        self._rngs: list[np.random.Generator | None] = [None] * b
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, seed: int | Sequence[int] | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int | np.integer):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = [int(s) for s in seed]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
+        for b, s in enumerate(seeds):
+            if s is not None or self._rngs[b] is None:
+                self._rngs[b] = seeding.np_random(s)[0]
+        self._reset_envs(np.arange(self.num_envs))
+        self._obs = self.features.observations(self.sim, self._last_action)
+        return self._obs.copy(), self._infos(None, np.zeros(self.num_envs, np.int64))
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._rngs[0] is None:
+            raise RuntimeError("call reset() before step()")
+        action = self._validate(actions)
+        cfg = self.cfg
+        self.sim.step(action * self._action_scale, self._residual, cfg.steps_per_action, self._rngs)
+        self._cycles += 1
+        self._last_action[:] = action
+        energy = self.sim.state.energy
+        energy_rate = (energy - self._energy_prev) / cfg.agent_period
+        self._energy_prev[:] = energy
+        terminated, reason, vessel = self.features.termination(self.sim)
+        terms = self.features.rewards(self.sim, energy_rate, terminated)
+        truncated = ~terminated & (self._cycles >= self.max_cycles)
+        obs = self.features.observations(self.sim, self._last_action)
+        infos = self._infos(terms, reason, vessel)
+        done = terminated | truncated
+        infos["_final"] = done
+        if done.any():
+            infos["final_obs"] = obs.copy()
+            infos["final_info"] = {k: np.array(v) for k, v in infos.items() if k != "_final"}
+            envs = np.flatnonzero(done)
+            self._reset_envs(envs)
+            fresh = self.features.observations(self.sim, self._last_action)
+            obs[envs] = fresh[envs]
+        self._obs = obs
+        return obs.copy(), terms["total"], terminated, truncated, infos
+
+    def close(self) -> None:
+        pass
+
+    # ------------------------------------------------------------------ helpers
+    def _reset_envs(self, envs: np.ndarray) -> None:
+        cfg = self.cfg
+        eta0 = np.empty((len(envs), self.n_vessels, 3))
+        nu0 = np.empty((len(envs), self.n_vessels, 3))
+        rngs = [self._rngs[b] for b in envs]
+        for k, b in enumerate(envs):
+            if cfg.scenario == "random":
+                self.sim.set_path(int(b), random_path(cfg, rngs[k]))
+            eta0[k], nu0[k] = initial_state(cfg, self._sim_config, self.sim.paths[b], rngs[k])
+        self.sim.reset(rngs, eta0, nu0, envs=[int(b) for b in envs])
+        self._cycles[envs] = 0
+        self._last_action[envs] = 0.0
+        self._energy_prev[envs] = 0.0
+
+    def _validate(self, actions: Any) -> np.ndarray:
+        expected = (self.num_envs, self.n_vessels, 2)
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"actions must be numeric with shape {expected}: {exc}") from None
+        if a.shape != expected:
+            raise ValueError(f"actions must have shape {expected}, got {a.shape}")
+        bad = ~np.isfinite(a).all(axis=-1)
+        if bad.any():
+            env, vessel = np.argwhere(bad)[0]
+            raise ValueError(
+                f"actions must be finite: env {env}, agent usv_{vessel} got {a[env, vessel].tolist()}"
+            )
+        return np.clip(a, -1.0, 1.0)
+
+    def _infos(self, terms: dict | None, reason: np.ndarray, vessel: np.ndarray | None = None):
+        sim = self.sim
+        st = sim.state
+        rec = st.record
+        infos: dict[str, Any] = {
+            "time": st.time.copy(),
+            "cross_track_error": sim.ctrl("y_e").copy(),
+            "along_track_error": sim.ctrl("x_e").copy(),
+            "formation_error": sim.formation_error,
+            "heading_error": sim.ctrl("psi_t").copy(),
+            "speed": np.hypot(st.nu[..., 0], st.nu[..., 1]),
+            "tau": rec[..., 0:2].copy(),
+            "tau_reference": st.ctrl[..., 0:2].copy(),
+            "disturbance": rec[..., 2:5].copy(),
+            "disturbance_estimate": rec[..., 5:8].copy(),
+            "external_disturbance": rec[..., 8:11].copy(),
+            "control_energy": st.energy.copy(),
+            "termination_reason": reason.copy(),
+            "terminated_by": np.full(self.num_envs, -1) if vessel is None else vessel.copy(),
+        }
+        if terms is not None:
+            for name in REWARD_TERMS:
+                infos[f"reward_{name}"] = np.array(terms[name])
+        return infos
+
+
+__all__ = ["TERMINATION_REASONS", "FormationVectorEnv"]
