@@ -145,9 +145,8 @@ class FormationVectorEnv:
         bad = ~np.isfinite(a).all(axis=-1)
         if bad.any():
             env, vessel = np.argwhere(bad)[0]
-            raise ValueError(
-                f"actions must be finite: env {env}, agent usv_{vessel} got {a[env, vessel].tolist()}"
-            )
+            got = a[env, vessel].tolist()
+            raise ValueError(f"actions must be finite: env {env}, agent usv_{vessel} got {got}")
         return np.clip(a, -1.0, 1.0)
 
     def _infos(self, terms: dict | None, reason: np.ndarray, vessel: np.ndarray | None = None):
