@@ -24,6 +24,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     reproduce.add_arguments(p)
     p.set_defaults(handler=reproduce.main)
+
+    from training import train
+
+    p = sub.add_parser("train", help="train an SB3 agent (shared policy over vessels)")
+    train.add_arguments(p)
+    p.set_defaults(handler=train.main)
+
+    from training import evaluate
+
+    p = sub.add_parser("evaluate", help="score a policy (reference, learned, ...) on scenarios")
+    evaluate.add_arguments(p)
+    p.set_defaults(handler=evaluate.main)
+
+    from training import bench
+
+    p = sub.add_parser("bench", help="env throughput, with MPE2 / Pendulum ratios and PPO share")
+    bench.add_arguments(p)
+    p.set_defaults(handler=bench.main)
     return parser
 
 

@@ -47,7 +47,7 @@ class EnvConfig:
     sync_gain: float = 0.0  # reference controller's coordination gain k_s [1/s]
     rd_source: str = "analytic"
     action_mode: str = "residual"
-    residual_scale: float = 0.2
+    residual_scale: float | tuple[float, float] = 0.2  # one value, or (thrust, torque)
     max_thrust: float = 7000.0  # [N]
     max_torque: float = 30000.0  # [N m]
     dt: float = 0.05  # physics step [s]
@@ -85,6 +85,14 @@ class EnvConfig:
         if self.decimation is not None:
             return self.decimation
         return 5 if self.action_mode == "residual" else 2
+
+    @property
+    def residual_scales(self) -> tuple[float, float]:
+        """(thrust, torque) residual fractions of the actuator limits."""
+        scale = self.residual_scale
+        if isinstance(scale, list | tuple):
+            return (float(scale[0]), float(scale[-1]))
+        return (float(scale), float(scale))
 
     @property
     def agent_period(self) -> float:
@@ -189,7 +197,13 @@ class EnvConfig:
             number(name, 0.0)
         for name in ("mass_factor", "damping_factor", "max_thrust", "max_torque", "dt"):
             number(name, 0.0, strict=True)
-        number("residual_scale", 0.0)
+        scale = self.residual_scale
+        pair = scale if isinstance(scale, list | tuple) else (scale,)
+        if len(pair) not in (1, 2) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+            for v in pair
+        ):
+            fail("residual_scale", "must be a number >= 0 or a (thrust, torque) pair of them")
         number("corridor", 0.0, strict=True, optional=True)
         number("episode_time", 0.0, strict=True, optional=True)
         number("random_position_spread", 0.0)

@@ -27,7 +27,7 @@ OBS_LIMIT = 10.0  # every observation is clipped to [-10, 10]
 # Reward scales: each term is -w * min(error / scale, REWARD_CLIP).
 REWARD_ERR_SCALE = 10.0  # [m]
 REWARD_SPEED_SCALE = 1.0  # [m/s]
-REWARD_CLIP = 5.0
+REWARD_CLIP = 10.0
 
 # Termination thresholds.
 SPIN_OUT_RATE = 1.5  # |r| above this is a spin-out [rad/s]

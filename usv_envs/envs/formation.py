@@ -73,12 +73,12 @@ class FormationParallelEnv(ParallelEnv):
     Per agent and env step, a sum of named terms, each reported in ``info`` as
     ``reward_<term>`` (they add up to the reward):
 
-    * ``cross_track`` = -w_cross_track min(|y_e| / 10 m, 5)
-    * ``along_track`` = -w_along_track min(|x_e| / 10 m, 5)
-    * ``formation`` = -w_formation min(e_f / 10 m, 5), e_f the formation error
-    * ``speed`` = -w_speed min(|u - u_d| / 1 m/s, 5)
+    * ``cross_track`` = -w_cross_track min(|y_e| / 10 m, 10)
+    * ``along_track`` = -w_along_track min(|x_e| / 10 m, 10)
+    * ``formation`` = -w_formation min(e_f / 10 m, 10), e_f the formation error
+    * ``speed`` = -w_speed min(|u - u_d| / 1 m/s, 10)
     * ``effort`` = -w_effort mean over the step of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2
-    * ``team`` = -w_team mean over vessels of min(e_f / 10 m, 5) (shared)
+    * ``team`` = -w_team mean over vessels of min(e_f / 10 m, 10) (shared)
     * ``termination`` = -termination_penalty on the step that terminates the episode
 
     ## Starting State
@@ -107,9 +107,9 @@ class FormationParallelEnv(ParallelEnv):
     path; default earth for paper, path for random), ``sea_state`` (calm | paper |
     paper_literal | paper_literal_rad), ``sea_scale``, ``model_error`` (controller | plant |
     none), ``mass_factor``, ``damping_factor``, ``observer``, ``sync_gain``, ``rd_source``,
-    ``action_mode`` (full | residual), ``residual_scale`` (0.2), ``max_thrust`` (7000 N),
-    ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``, ``max_cycles``,
-    ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
+    ``action_mode`` (full | residual), ``residual_scale`` (0.2, or a (thrust, torque) pair),
+    ``max_thrust`` (7000 N), ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``,
+    ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
     ``termination_penalty``, ``observe_disturbance_estimate``, ``lookahead``, ``random_*``
     ranges, ``render_mode`` (human | rgb_array). See ``usv_envs.envs.config.EnvConfig``.
 
@@ -150,7 +150,7 @@ class FormationParallelEnv(ParallelEnv):
         )
         limits = np.array([cfg.max_thrust, cfg.max_torque])
         self._residual = cfg.action_mode == "residual"
-        self._action_scale = limits * (cfg.residual_scale if self._residual else 1.0)
+        self._action_scale = limits * (np.array(cfg.residual_scales) if self._residual else 1.0)
         self._last_action = np.zeros((1, n, 2))
         self._obs = np.zeros((1, n, self.features.obs_dim), np.float32)
         self._energy_prev = np.zeros((1, n))

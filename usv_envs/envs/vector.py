@@ -34,6 +34,7 @@ class FormationVectorEnv:
     """
 
     metadata = {"name": "usv_formation_vector_v0"}
+    render_mode = None
 
     def __init__(self, num_envs: int, **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
@@ -60,7 +61,7 @@ class FormationVectorEnv:
         self.action_space = spaces.Box(-1.0, 1.0, (b, n, 2), np.float32)
         limits = np.array([cfg.max_thrust, cfg.max_torque])
         self._residual = cfg.action_mode == "residual"
-        self._action_scale = limits * (cfg.residual_scale if self._residual else 1.0)
+        self._action_scale = limits * (np.array(cfg.residual_scales) if self._residual else 1.0)
         self._last_action = np.zeros((b, n, 2))
         self._energy_prev = np.zeros((b, n))
         self._cycles = np.zeros(b, dtype=np.int64)

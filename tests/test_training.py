@@ -1,0 +1,189 @@
+"""Training and evaluation CLI, the SB3 bridge, SuperSuit, and model round trips."""
+
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+COMMON = (
+    "  n_envs: 1\n  env: {scenario: random, max_cycles: 40}\n  policy_kwargs: {net_arch: [16]}\n"
+)
+SMALL = {
+    "ppo": COMMON + "  hyperparams: {n_steps: 32, batch_size: 48, n_epochs: 1}\n",
+    "sac": COMMON + "  hyperparams: {learning_starts: 60, batch_size: 32, buffer_size: 2000}\n",
+}
+
+
+def _cli(*argv, timeout=300):
+    return subprocess.run(
+        [sys.executable, "-m", "training.cli", *argv],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def _small_config(tmp_path, algo):
+    path = tmp_path / f"{algo}.yaml"
+    path.write_text("".join(f"{mode}:\n" + SMALL[algo] for mode in ("residual", "full")))
+    return path
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("mode", ["residual", "full"])
+def test_cli_smoke_trains(tmp_path, algo, mode):
+    out = tmp_path / "run"
+    proc = _cli(
+        "train",
+        "--algo",
+        algo,
+        "--action-mode",
+        mode,
+        "--config",
+        str(_small_config(tmp_path, algo)),
+        "--total-timesteps",
+        "300",
+        "--out",
+        str(out),
+        "--eval-freq",
+        "150",
+        "--eval-episodes",
+        "1",
+        "--no-progress",
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    for name in ("model.zip", "vecnormalize.pkl", "config.yaml", "command.txt", "train_log.yaml"):
+        assert (out / name).is_file(), name
+    assert (out / "tb").is_dir()
+    if algo == "ppo" and mode == "residual":
+        # --resume continues the step count
+        proc = _cli(
+            "train",
+            "--resume",
+            str(out),
+            "--total-timesteps",
+            "200",
+            "--no-progress",
+            "--eval-freq",
+            "1000",
+        )
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        import yaml
+
+        log = yaml.safe_load((out / "train_log.yaml").read_text())
+        assert len(log) == 2 and log[1]["timesteps"] > log[0]["timesteps"] >= 300
+        # evaluate runs on the saved run
+        proc = _cli(
+            "evaluate",
+            "--policy",
+            str(out),
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path / "ev"),
+            "--no-plots",
+        )
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert (tmp_path / "ev" / "results.json").is_file()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "--algo", "dqn"], "invalid choice"),
+        (["train", "--resume", "/nonexistent/run"], "no model.zip"),
+        (["evaluate", "--policy", "/nonexistent/model.zip"], "no model.zip"),
+        (["evaluate", "--policy", "pretrained:nope"], "no pretrained model 'nope'"),
+        (["evaluate", "--seeds", "1,x"], "comma-separated integers"),
+    ],
+)
+def test_bad_cli_input_is_a_clear_error(argv, message):
+    proc = _cli(*argv, timeout=120)
+    assert proc.returncode != 0
+    assert message in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("residual: [1, 2", "not valid YAML"),
+        ("- 1\n- 2\n", "must be a mapping"),
+        ("full: {env: {}, hyperparams: {}}\n", "no section 'residual'"),
+        ("residual: {env: {n_vesels: 3}, hyperparams: {}}\n", "unknown argument"),
+        ("residual: {env: {}, hyperparams: {}, learning: 1}\n", "unknown key"),
+        ("residual: {env: {}, hyperparams: {n_stepz: 3}}\n", "bad ppo hyperparameters"),
+        ("residual: {env: {}, hyperparams: {}, n_envs: 0}\n", "n_envs must be"),
+        ("!!python/object/apply:os.system ['echo hi']\n", "not valid YAML"),
+    ],
+)
+def test_bad_yaml_config_is_a_clear_error(tmp_path, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    proc = _cli(
+        "train",
+        "--config",
+        str(path),
+        "--total-timesteps",
+        "10",
+        "--out",
+        str(tmp_path / "r"),
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_shared_policy_vec_env_accounting():
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from training.vec_bridge import SharedPolicyVecEnv
+
+    venv = VecMonitor(SharedPolicyVecEnv(2, seed=3, scenario="random", max_cycles=5))
+    obs = venv.reset()
+    assert obs.shape == (6, venv.observation_space.shape[0])
+    episodes = []
+    for _ in range(10):
+        obs, _, dones, infos = venv.step(np.zeros((6, 2), np.float32))
+        for i, info in enumerate(infos):
+            if dones[i]:
+                assert info["terminal_observation"].shape == obs.shape[1:]
+                assert info["TimeLimit.truncated"]
+                episodes.append(info["episode"])
+    assert len(episodes) == 12  # 2 episodes x 2 envs x 3 vessels, each counted per vessel
+    assert all(e["l"] == 5 for e in episodes)
+
+
+def test_supersuit_runs_sb3_ppo_on_our_env():
+    supersuit = pytest.importorskip("supersuit")
+    from stable_baselines3 import PPO
+
+    from usv_envs import formation_v0
+
+    env = formation_v0.parallel_env(scenario="random", max_cycles=50)
+    vec = supersuit.pettingzoo_env_to_vec_env_v1(env)
+    vec = supersuit.concat_vec_envs_v1(vec, 2, num_cpus=0, base_class="stable_baselines3")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = PPO("MlpPolicy", vec, n_steps=64, batch_size=64, n_epochs=1, device="cpu")
+        model.learn(300)
+    assert model.num_timesteps >= 300
+
+
+def test_save_load_round_trip_gives_identical_deterministic_actions(tmp_path):
+    from stable_baselines3 import PPO
+
+    from training.vec_bridge import SharedPolicyVecEnv
+
+    venv = SharedPolicyVecEnv(1, seed=0, scenario="random")
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=1, device="cpu", seed=0)
+    model.learn(64)
+    model.save(tmp_path / "m.zip")
+    loaded = PPO.load(tmp_path / "m.zip", device="cpu")
+    obs = venv.reset()
+    a1, _ = model.predict(obs, deterministic=True)
+    a2, _ = loaded.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(a1, a2)

@@ -1,0 +1,192 @@
+"""``usv-envs bench``: throughput of the envs, with same-run comparisons.
+
+Every figure is measured in this run on this machine with pre-drawn actions (sampling a
+Gymnasium Box costs about 18 us, more than the env step we measure). Rates:
+
+* ParallelEnv: env steps/s of one 3-vessel ``formation_v0.parallel_env`` (full, residual).
+* FormationVectorEnv: vessel-steps/s (env steps x vessels; controller, observation, reward
+  and auto-reset included) at several num_envs and n_vessels.
+* MPE2 ``simple_spread_v3`` (parallel API) and Gymnasium ``Pendulum-v1``, when installed.
+* The env's share of wall time in an SB3 PPO run on the shared-policy bridge.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    parser.add_argument("--quick", action="store_true", help="shorter runs (noisier numbers)")
+    parser.add_argument("--no-ppo", action="store_true", help="skip the SB3 PPO share measurement")
+
+
+def _rate(step, n_calls: int, repeats: int = 3) -> float:
+    """Best-of-``repeats`` calls per second of ``step(k)`` over ``n_calls`` calls."""
+    best = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for k in range(n_calls):
+            step(k)
+        best = max(best, n_calls / (time.perf_counter() - start))
+    return best
+
+
+def bench_parallel(mode: str, n_calls: int) -> float:
+    from usv_envs import formation_v0
+
+    env = formation_v0.parallel_env(action_mode=mode, max_cycles=10**9)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = [
+        {a: rng.uniform(-0.2, 0.2, 2).astype(np.float32) for a in env.possible_agents}
+        for _ in range(64)
+    ]
+    env.step(actions[0])  # warm-up (compilation is cached on disk after the first run)
+    return _rate(lambda k: env.step(actions[k & 63]), n_calls)
+
+
+def bench_vector(num_envs: int, n_vessels: int, n_vessel_steps: int) -> float:
+    from usv_envs import FormationVectorEnv
+
+    venv = FormationVectorEnv(
+        num_envs, n_vessels=n_vessels, action_mode="residual", scenario="random"
+    )
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.2, 0.2, size=(8, num_envs, n_vessels, 2)).astype(np.float32)
+    venv.step(actions[0])
+    calls = max(3, n_vessel_steps // (num_envs * n_vessels))
+    return _rate(lambda k: venv.step(actions[k & 7]), calls) * num_envs * n_vessels
+
+
+def bench_mpe(n_calls: int) -> float | None:
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError:
+        return None
+    env = simple_spread_v3.parallel_env(max_cycles=10**9)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = [{a: int(rng.integers(0, 5)) for a in env.possible_agents} for _ in range(64)]
+    env.step(actions[0])
+    return _rate(lambda k: env.step(actions[k & 63]), n_calls)
+
+
+def bench_pendulum(n_calls: int) -> float | None:
+    import gymnasium
+
+    env = gymnasium.make("Pendulum-v1", max_episode_steps=10**9)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-2, 2, size=(64, 1)).astype(np.float32)
+    return _rate(lambda k: env.step(actions[k & 63]), n_calls)
+
+
+def bench_ppo_share(total_timesteps: int) -> dict[str, float] | None:
+    try:
+        import torch
+        from stable_baselines3 import PPO
+    except ImportError:
+        return None
+    from training.vec_bridge import SharedPolicyVecEnv
+
+    torch.set_num_threads(1)
+
+    class Timed(SharedPolicyVecEnv):
+        env_time = 0.0
+
+        def step_wait(self):
+            start = time.perf_counter()
+            out = super().step_wait()
+            Timed.env_time += time.perf_counter() - start
+            return out
+
+    venv = Timed(16, seed=0, scenario="random")
+    model = PPO(
+        "MlpPolicy", venv, n_steps=128, batch_size=1024, n_epochs=5, device="cpu", verbose=0
+    )
+    start = time.perf_counter()
+    model.learn(total_timesteps)
+    wall = time.perf_counter() - start
+    return {"env_share": Timed.env_time / wall, "ppo_steps_per_s": model.num_timesteps / wall}
+
+
+def run(quick: bool, ppo: bool) -> dict[str, Any]:
+    scale = 0.25 if quick else 1.0
+    n = int(20000 * scale)
+    result: dict[str, Any] = {
+        "machine": {
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "platform": platform.platform(),
+        },
+        "parallel_env_steps_per_s": {m: bench_parallel(m, n) for m in ("full", "residual")},
+        "vector_vessel_steps_per_s": {},
+        "vector_scaling_vessel_steps_per_s": {},
+    }
+    for num_envs in (1, 64, 1024, 4096):
+        result["vector_vessel_steps_per_s"][str(num_envs)] = bench_vector(
+            num_envs, 3, int(600_000 * scale)
+        )
+    for n_vessels in (3, 6, 12, 24):
+        result["vector_scaling_vessel_steps_per_s"][str(n_vessels)] = bench_vector(
+            64, n_vessels, int(300_000 * scale)
+        )
+    mpe = bench_mpe(n)
+    pendulum = bench_pendulum(n)
+    result["mpe2_simple_spread_v3_steps_per_s"] = mpe
+    result["pendulum_v1_steps_per_s"] = pendulum
+    ours = result["parallel_env_steps_per_s"]
+    result["ratio_parallel_full_to_mpe2"] = ours["full"] / mpe if mpe else None
+    result["ratio_parallel_full_to_pendulum"] = ours["full"] / pendulum if pendulum else None
+    result["ppo"] = bench_ppo_share(int(100_000 * scale)) if ppo else None
+    return result
+
+
+def format_table(r: dict[str, Any]) -> str:
+    def f(v):
+        return "n/a" if v is None else f"{v:,.0f}"
+
+    lines = ["| measurement | rate |", "|---|---|"]
+    for mode, v in r["parallel_env_steps_per_s"].items():
+        lines.append(f"| ParallelEnv, 3 vessels, {mode} mode | {f(v)} env steps/s |")
+    for k, v in r["vector_vessel_steps_per_s"].items():
+        lines.append(
+            f"| FormationVectorEnv, residual, num_envs={k}, 3 vessels | {f(v)} vessel-steps/s |"
+        )
+    for k, v in r["vector_scaling_vessel_steps_per_s"].items():
+        lines.append(
+            f"| FormationVectorEnv, residual, num_envs=64, n_vessels={k} | {f(v)} vessel-steps/s |"
+        )
+    mpe = f(r["mpe2_simple_spread_v3_steps_per_s"])
+    lines.append(f"| MPE2 simple_spread_v3 (parallel) | {mpe} steps/s |")
+    lines.append(f"| Gymnasium Pendulum-v1 | {f(r['pendulum_v1_steps_per_s'])} steps/s |")
+    for key, label in (
+        ("ratio_parallel_full_to_mpe2", "MPE2"),
+        ("ratio_parallel_full_to_pendulum", "Pendulum-v1"),
+    ):
+        v = r[key]
+        lines.append(f"| ParallelEnv full / {label} | {'n/a' if v is None else f'{v:.2f}x'} |")
+    if r["ppo"]:
+        lines.append(f"| env share of SB3 PPO wall time | {100 * r['ppo']['env_share']:.1f} % |")
+        rate = f(r["ppo"]["ppo_steps_per_s"])
+        lines.append(f"| SB3 PPO throughput (16 envs x 3 vessels) | {rate} vessel-steps/s |")
+    return "\n".join(lines)
+
+
+def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    result = run(args.quick, not args.no_ppo)
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        print()
+    else:
+        print(format_table(result))
+    return 0

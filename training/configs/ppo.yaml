@@ -1,0 +1,47 @@
+# PPO hyperparameters, keyed by action mode. `env` holds formation env keyword arguments
+# (training distribution); `n_envs` formation envs run in one FormationVectorEnv and every
+# vessel is one SB3 env (parameter sharing).
+residual:
+  n_envs: 16
+  env:
+    scenario: random
+    action_mode: residual
+    residual_scale: [0.5, 0.0]  # thrust only: the formation is an along-track problem
+    w_formation: 2.0
+    w_speed: 0.0  # closing the formation needs speed changes
+    w_effort: 0.2
+  policy: MlpPolicy
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.0
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  hyperparams:
+    n_steps: 128
+    batch_size: 1024
+    n_epochs: 5
+    learning_rate: 3.0e-4
+    gamma: 0.995
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    max_grad_norm: 0.5
+full:
+  n_envs: 16
+  env:
+    scenario: random
+    action_mode: full
+  policy: MlpPolicy
+  policy_kwargs:
+    net_arch: [128, 128]
+    log_std_init: -0.5
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  hyperparams:
+    n_steps: 256
+    batch_size: 2048
+    n_epochs: 5
+    learning_rate: 3.0e-4
+    gamma: 0.99
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    max_grad_norm: 0.5

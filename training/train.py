@@ -1,0 +1,212 @@
+"""``usv-envs train``: SB3 PPO/SAC on the formation env with a shared policy over vessels.
+
+Each run directory holds ``config.yaml`` (the resolved configuration), ``command.txt``,
+``model.zip``, ``vecnormalize.pkl`` (observation/reward normalisation statistics),
+``checkpoints/``, ``eval/`` (EvalCallback on held-out seeds: best model, evaluations.npz) and
+``tb/`` (TensorBoard logs). Ctrl-C saves the model; ``--resume RUN`` continues a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path as FsPath
+from typing import Any
+
+from training.configs_io import ConfigFileError, load_run_config, save_yaml
+
+ALGOS = ("ppo", "sac")
+MODES = ("residual", "full")
+TRAIN_SEED_OFFSET = 0
+EVAL_SEED_BASE = 50_000  # eval envs use seeds EVAL_SEED_BASE + ..., never seen in training
+TEST_SEED_BASE = 100  # `usv-envs evaluate` default seeds 101, 102, ... (held out too)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--algo", choices=ALGOS, default="ppo")
+    parser.add_argument("--action-mode", choices=MODES, default="residual")
+    parser.add_argument(
+        "--config",
+        type=FsPath,
+        default=None,
+        help="YAML hyperparameters keyed by action mode (default: training/configs/ALGO.yaml)",
+    )
+    parser.add_argument(
+        "--total-timesteps",
+        type=int,
+        default=1_000_000,
+        help="vessel-steps to train (each vessel of each env counts)",
+    )
+    parser.add_argument("--n-envs", type=int, default=None, help="formation envs (default: config)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--out", type=FsPath, default=None, help="run directory (default runs/ALGO_MODE_SEED)"
+    )
+    parser.add_argument(
+        "--resume", type=FsPath, default=None, help="continue the run in this directory"
+    )
+    parser.add_argument(
+        "--eval-freq", type=int, default=50_000, help="vessel-steps between evaluations"
+    )
+    parser.add_argument("--eval-episodes", type=int, default=4)
+    parser.add_argument(
+        "--checkpoint-freq", type=int, default=250_000, help="vessel-steps between checkpoints"
+    )
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _check(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    for name in ("total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq", "threads"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1")
+    if args.n_envs is not None and args.n_envs < 1:
+        parser.error("--n-envs must be >= 1")
+    if args.resume is not None and not (args.resume / "model.zip").is_file():
+        parser.error(f"--resume {args.resume}: no model.zip there")
+
+
+def make_vec_envs(run_cfg: dict[str, Any], seed: int, n_envs: int | None = None):
+    """(train VecNormalize, eval VecNormalize) over SharedPolicyVecEnv, per the run config."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from training.vec_bridge import SharedPolicyVecEnv
+
+    env_kwargs = run_cfg["env"]
+    n_envs = n_envs or run_cfg["n_envs"]
+    norm = run_cfg.get("normalize", {})
+    train = SharedPolicyVecEnv(n_envs, seed=seed + TRAIN_SEED_OFFSET, **env_kwargs)
+    train = VecNormalize(VecMonitor(train), gamma=run_cfg["hyperparams"].get("gamma", 0.99), **norm)
+    evaluation = SharedPolicyVecEnv(2, seed=EVAL_SEED_BASE + seed * 100, **env_kwargs)
+    evaluation = VecNormalize(
+        VecMonitor(evaluation),
+        training=False,
+        norm_reward=False,
+        clip_obs=norm.get("clip_obs", 10.0),
+    )
+    return train, evaluation
+
+
+def _algo_class(name: str):
+    from stable_baselines3 import PPO, SAC
+
+    return {"ppo": PPO, "sac": SAC}[name]
+
+
+def train(args: argparse.Namespace) -> FsPath:
+    """Run (or resume) training; returns the run directory."""
+    import torch
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(args.threads)
+    if args.resume is not None:
+        out = args.resume
+        run_cfg = load_run_config(out / "config.yaml", None)
+        algo = run_cfg["algo"]
+    else:
+        algo = args.algo
+        config_path = args.config or FsPath(__file__).parent / "configs" / f"{algo}.yaml"
+        run_cfg = load_run_config(config_path, args.action_mode)
+        run_cfg.update(algo=algo, action_mode=args.action_mode, seed=args.seed)
+        if args.n_envs is not None:
+            run_cfg["n_envs"] = args.n_envs
+        out = args.out or FsPath("runs") / f"{algo}_{args.action_mode}_{args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    seed = int(run_cfg["seed"])
+    train_env, eval_env = make_vec_envs(run_cfg, seed)
+    cls = _algo_class(algo)
+    if args.resume is not None:
+        train_env = VecNormalize.load(str(out / "vecnormalize.pkl"), train_env.venv)
+        model = cls.load(out / "model.zip", env=train_env, device="cpu")
+        done_before = model.num_timesteps
+    else:
+        try:
+            model = cls(
+                run_cfg.get("policy", "MlpPolicy"),
+                train_env,
+                policy_kwargs=run_cfg.get("policy_kwargs"),
+                tensorboard_log=str(out / "tb"),
+                seed=seed,
+                device="cpu",
+                verbose=0,
+                **run_cfg["hyperparams"],
+            )
+        except (TypeError, ValueError) as exc:
+            raise ConfigFileError(f"bad {algo} hyperparameters or policy settings: {exc}") from None
+        save_yaml(out / "config.yaml", run_cfg)
+        done_before = 0
+    with open(out / "command.txt", "a") as fh:
+        fh.write(shlex.join(["usv-envs", "train", *sys.argv[2:]]) + "\n")
+    per_call = train_env.num_envs
+    callbacks = [
+        CheckpointCallback(
+            max(args.checkpoint_freq // per_call, 1),
+            str(out / "checkpoints"),
+            name_prefix="model",
+            save_vecnormalize=True,
+        ),
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=args.eval_episodes * eval_env.num_envs,
+            eval_freq=max(args.eval_freq // per_call, 1),
+            best_model_save_path=str(out / "eval"),
+            log_path=str(out / "eval"),
+            deterministic=True,
+            verbose=0,
+        ),
+    ]
+    start = time.perf_counter()
+    interrupted = False
+    try:
+        model.learn(
+            total_timesteps=args.total_timesteps,
+            callback=callbacks,
+            reset_num_timesteps=args.resume is None,
+            progress_bar=not args.no_progress and _has_progress_bar(),
+            tb_log_name=f"{algo}_{run_cfg['action_mode']}",
+        )
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - start
+    model.save(out / "model.zip")
+    train_env.save(str(out / "vecnormalize.pkl"))
+    log = {
+        "timesteps": int(model.num_timesteps),
+        "timesteps_this_call": int(model.num_timesteps - done_before),
+        "wall_time_s": round(wall, 1),
+        "interrupted": interrupted,
+    }
+    save_yaml(out / "train_log.yaml", log, append=True)
+    what = "interrupted; saved" if interrupted else "saved"
+    print(
+        f"{what} {out / 'model.zip'} after {model.num_timesteps} vessel-steps "
+        f"({wall:.0f} s this call)"
+    )
+    return out
+
+
+def _has_progress_bar() -> bool:
+    try:
+        import rich  # noqa: F401
+        import tqdm  # noqa: F401
+    except ImportError:
+        return False
+    return sys.stderr.isatty()
+
+
+def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    _check(args, parser)
+    try:
+        train(args)
+    except ConfigFileError as exc:
+        print(f"usv-envs train: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+__all__ = ["ALGOS", "EVAL_SEED_BASE", "MODES", "TEST_SEED_BASE", "add_arguments", "main"]
