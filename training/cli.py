@@ -42,6 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="env throughput, with MPE2 / Pendulum ratios and PPO share")
     bench.add_arguments(p)
     p.set_defaults(handler=bench.main)
+
+    from baselines import soak
+
+    p = sub.add_parser("soak", help="random actions on rough seas: no NaN/inf, every end explained")
+    soak.add_arguments(p)
+    p.set_defaults(handler=soak.main)
     return parser
 
 

@@ -7,9 +7,8 @@ residual:
     scenario: random
     action_mode: residual
     residual_scale: [0.5, 0.0]  # thrust only: the formation is an along-track problem
-    w_formation: 2.0
-    w_speed: 0.0  # closing the formation needs speed changes
-    w_effort: 0.2
+    w_cross_track: 5.0  # do not trade the reference's path accuracy for formation
+    w_action_rate: 2.0  # bang-bang thrust shakes the heading loop (seen in training)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [64, 64]

@@ -60,6 +60,7 @@ class EnvConfig:
     w_formation: float = 1.0
     w_speed: float = 0.2
     w_effort: float = 0.05
+    w_action_rate: float = 0.0
     w_team: float = 0.0
     termination_penalty: float = 50.0
     observe_disturbance_estimate: bool = False
@@ -193,7 +194,7 @@ class EnvConfig:
             fail("path", f"must be one of {sorted(PATHS)}, waypoints or a Path")
         for name in ("sea_scale", "sync_gain", "w_cross_track", "w_along_track", "w_formation"):
             number(name, 0.0)
-        for name in ("w_speed", "w_effort", "w_team", "termination_penalty"):
+        for name in ("w_speed", "w_effort", "w_action_rate", "w_team", "termination_penalty"):
             number(name, 0.0)
         for name in ("mass_factor", "damping_factor", "max_thrust", "max_torque", "dt"):
             number(name, 0.0, strict=True)

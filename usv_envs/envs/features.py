@@ -34,7 +34,16 @@ SPIN_OUT_RATE = 1.5  # |r| above this is a spin-out [rad/s]
 OVERSPEED = 25.0  # |(u, v)| above this is a blow-up [m/s]
 TERMINATION_REASONS = ("", "corridor", "spin_out", "overspeed", "non_finite")
 
-REWARD_TERMS = ("cross_track", "along_track", "formation", "speed", "effort", "team", "termination")
+REWARD_TERMS = (
+    "cross_track",
+    "along_track",
+    "formation",
+    "speed",
+    "effort",
+    "action_rate",
+    "team",
+    "termination",
+)
 
 
 def observation_names(cfg: EnvConfig) -> list[str]:
@@ -135,12 +144,17 @@ class Features:
 
     # ------------------------------------------------------------------ rewards
     def rewards(
-        self, sim: FormationSim, energy_rate: np.ndarray, terminated: np.ndarray
+        self,
+        sim: FormationSim,
+        energy_rate: np.ndarray,
+        action_change: np.ndarray,
+        terminated: np.ndarray,
     ) -> dict[str, np.ndarray]:
         """Named reward terms, each (B, N); ``total`` is their sum.
 
         ``energy_rate`` is the mean of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 over the
-        env step; ``terminated`` (B,) adds the termination penalty to every agent of that env.
+        env step; ``action_change`` (B, N, 2) the action minus the previous one;
+        ``terminated`` (B,) adds the termination penalty to every agent of that env.
         """
         cfg = self.cfg
 
@@ -156,6 +170,7 @@ class Features:
             "formation": -cfg.w_formation * formation,
             "speed": -cfg.w_speed * err(u_err, REWARD_SPEED_SCALE),
             "effort": -cfg.w_effort * np.nan_to_num(energy_rate, nan=2.0),
+            "action_rate": -cfg.w_action_rate * 0.5 * np.sum(np.square(action_change), axis=-1),
             "team": -cfg.w_team
             * np.broadcast_to(formation.mean(axis=1, keepdims=True), formation.shape),
             "termination": -cfg.termination_penalty

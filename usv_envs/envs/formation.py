@@ -78,6 +78,7 @@ class FormationParallelEnv(ParallelEnv):
     * ``formation`` = -w_formation min(e_f / 10 m, 10), e_f the formation error
     * ``speed`` = -w_speed min(|u - u_d| / 1 m/s, 10)
     * ``effort`` = -w_effort mean over the step of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2
+    * ``action_rate`` = -w_action_rate |a - a_prev|^2 / 2 (smoothness; weight 0 by default)
     * ``team`` = -w_team mean over vessels of min(e_f / 10 m, 10) (shared)
     * ``termination`` = -termination_penalty on the step that terminates the episode
 
@@ -109,7 +110,7 @@ class FormationParallelEnv(ParallelEnv):
     none), ``mass_factor``, ``damping_factor``, ``observer``, ``sync_gain``, ``rd_source``,
     ``action_mode`` (full | residual), ``residual_scale`` (0.2, or a (thrust, torque) pair),
     ``max_thrust`` (7000 N), ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``,
-    ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
+    ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` (incl. ``w_action_rate``) and
     ``termination_penalty``, ``observe_disturbance_estimate``, ``lookahead``, ``random_*``
     ranges, ``render_mode`` (human | rgb_array). See ``usv_envs.envs.config.EnvConfig``.
 
@@ -202,12 +203,13 @@ class FormationParallelEnv(ParallelEnv):
             [self.np_random],
         )
         self._cycle += 1
+        action_change = action[None] - self._last_action
         self._last_action[0] = action
         energy = self.sim.state.energy
         energy_rate = (energy - self._energy_prev) / cfg.agent_period
         self._energy_prev[:] = energy
         terminated_b, reason_b, vessel_b = self.features.termination(self.sim)
-        terms = self.features.rewards(self.sim, energy_rate, terminated_b)
+        terms = self.features.rewards(self.sim, energy_rate, action_change, terminated_b)
         self._obs = self.features.observations(self.sim, self._last_action)
         terminated = bool(terminated_b[0])
         truncated = (not terminated) and self._cycle >= self.max_cycles

@@ -96,12 +96,13 @@ class FormationVectorEnv:
         cfg = self.cfg
         self.sim.step(action * self._action_scale, self._residual, cfg.steps_per_action, self._rngs)
         self._cycles += 1
+        action_change = action - self._last_action
         self._last_action[:] = action
         energy = self.sim.state.energy
         energy_rate = (energy - self._energy_prev) / cfg.agent_period
         self._energy_prev[:] = energy
         terminated, reason, vessel = self.features.termination(self.sim)
-        terms = self.features.rewards(self.sim, energy_rate, terminated)
+        terms = self.features.rewards(self.sim, energy_rate, action_change, terminated)
         truncated = ~terminated & (self._cycles >= self.max_cycles)
         obs = self.features.observations(self.sim, self._last_action)
         infos = self._infos(terms, reason, vessel)

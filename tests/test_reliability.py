@@ -1,0 +1,54 @@
+"""Determinism across processes, RNG independence, and a short soak."""
+
+import subprocess
+import sys
+
+import numpy as np
+
+from baselines.soak import soak
+from usv_envs import FormationVectorEnv, formation_v0
+
+HASH_SCRIPT = """
+import hashlib, numpy as np
+from usv_envs import formation_v0
+env = formation_v0.parallel_env(scenario="random", action_mode="residual")
+obs, _ = env.reset(seed=2024)
+rng = np.random.default_rng(0)
+h = hashlib.sha256()
+for k in range(10_000):
+    if not env.agents:
+        obs, _ = env.reset()
+    obs, rew, *_ = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+    for a in sorted(obs):
+        h.update(obs[a].tobytes()); h.update(np.float64(rew[a]).tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_10000_step_rollout_hashes_the_same_in_two_fresh_processes():
+    digests = [
+        subprocess.run([sys.executable, "-c", HASH_SCRIPT], capture_output=True, text=True,
+                       timeout=300, check=True).stdout.strip()
+        for _ in range(2)
+    ]
+    assert len(digests[0]) == 64 and digests[0] == digests[1]
+
+
+def test_rng_streams_are_independent_per_vessel_and_sub_env():
+    env = FormationVectorEnv(3, scenario="random")
+    env.reset(seed=[7, 7, 8])
+    sea = env.sim.state.sea
+    np.testing.assert_array_equal(sea[0], sea[1])  # same seed, same sub-env stream
+    assert not np.allclose(sea[0], sea[2])
+    assert not np.allclose(sea[0, 0], sea[0, 1])  # vessels draw their own sea
+    single = formation_v0.parallel_env(scenario="random")
+    single.reset(seed=8)
+    np.testing.assert_array_equal(single.sim.state.sea[0], sea[2])
+
+
+def test_short_soak_on_rough_seas_with_random_actions():
+    result = soak(120_000, num_envs=64, sea_scale=5.0, seed=3)
+    assert result["non_finite_observations"] == 0
+    assert result["non_finite_rewards"] == 0
+    assert result["terminations_without_reason"] == 0
+    assert sum(result["terminations"].values()) > 0  # random torque does spin vessels out
