@@ -23,7 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
 
 
-def soak(vessel_steps: int, num_envs: int = 256, sea_scale: float = 5.0, seed: int = 0) -> dict[str, Any]:
+def soak(
+    vessel_steps: int, num_envs: int = 256, sea_scale: float = 5.0, seed: int = 0
+) -> dict[str, Any]:
     """Run the soak; returns counts of steps, terminations by reason and non-finite values."""
     venv = FormationVectorEnv(num_envs, scenario="random", action_mode="full", sea_scale=sea_scale)
     obs, _ = venv.reset(seed=seed)

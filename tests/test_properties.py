@@ -53,9 +53,15 @@ def test_waypoint_paths_are_continuous_with_unit_tangents_and_signed_curvature(d
 
 @FAST
 @given(
-    st.floats(-500, 500), st.floats(-500, 500), st.floats(-math.pi, math.pi),
-    st.floats(-100, 100), st.floats(-100, 100), st.floats(-math.pi, math.pi),
-    st.floats(-2000, 2000), st.floats(-2000, 2000), st.floats(-math.pi, math.pi),
+    st.floats(-500, 500),
+    st.floats(-500, 500),
+    st.floats(-math.pi, math.pi),
+    st.floats(-100, 100),
+    st.floats(-100, 100),
+    st.floats(-math.pi, math.pi),
+    st.floats(-2000, 2000),
+    st.floats(-2000, 2000),
+    st.floats(-math.pi, math.pi),
 )
 def test_guidance_is_invariant_under_rigid_motions(x, y, psi, xd, yd, chi_d, tx, ty, rot):
     x_e, y_e = frenet_errors(x, y, xd, yd, chi_d)
@@ -87,7 +93,13 @@ def test_kinetic_energy_never_increases_without_input(u, v, r):
 
 
 @FAST
-@given(st.floats(1, 9), st.floats(-1, 1), st.floats(-0.3, 0.3), st.floats(0, 7000), st.floats(-30000, 30000))
+@given(
+    st.floats(1, 9),
+    st.floats(-1, 1),
+    st.floats(-0.3, 0.3),
+    st.floats(0, 7000),
+    st.floats(-30000, 30000),
+)
 def test_mirrored_inputs_give_mirrored_motion(u, v, r, tau_u, tau_r):
     eta, nu = plant_rk4(np.zeros(3), [u, v, r], [tau_u, tau_r], dt=0.05, n_steps=100)
     eta_m, nu_m = plant_rk4(np.zeros(3), [u, -v, -r], [tau_u, -tau_r], dt=0.05, n_steps=100)

@@ -27,8 +27,13 @@ print(h.hexdigest())
 
 def test_10000_step_rollout_hashes_the_same_in_two_fresh_processes():
     digests = [
-        subprocess.run([sys.executable, "-c", HASH_SCRIPT], capture_output=True, text=True,
-                       timeout=300, check=True).stdout.strip()
+        subprocess.run(
+            [sys.executable, "-c", HASH_SCRIPT],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=True,
+        ).stdout.strip()
         for _ in range(2)
     ]
     assert len(digests[0]) == 64 and digests[0] == digests[1]

@@ -99,3 +99,33 @@ def test_seed_list_and_rng_independence():
         a.reset(seed=[1, 2, 3])
     with pytest.raises(ValueError, match="num_envs"):
         FormationVectorEnv(0)
+
+
+@pytest.mark.parametrize("mode", ["full", "residual"])
+@pytest.mark.parametrize("n_vessels", [1, 3])
+def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels):
+    kwargs = {
+        "scenario": "random",
+        "action_mode": mode,
+        "n_vessels": n_vessels,
+        "max_cycles": 30,
+        "observe_disturbance_estimate": True,
+        "w_team": 0.3,
+        "w_action_rate": 0.5,
+        "w_alive": 1.0,
+    }
+    fast = FormationVectorEnv(4, backend="numba", **kwargs)
+    ref = FormationVectorEnv(4, backend="numpy", **kwargs)
+    o1, _ = fast.reset(seed=3)
+    o2, _ = ref.reset(seed=3)
+    np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-6)
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(80, 4, n_vessels, 2))
+    actions[40:, 1] = 1.0  # drive one sub-env into a spin-out termination
+    for a in actions:
+        o1, r1, t1, tr1, i1 = fast.step(a)
+        o2, r2, t2, tr2, i2 = ref.step(a)
+        np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(r1, r2, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(t1, t2)
+        np.testing.assert_array_equal(i1["termination_reason"], i2["termination_reason"])
+        np.testing.assert_array_equal(i1["terminated_by"], i2["terminated_by"])

@@ -29,10 +29,13 @@ full:
   env:
     scenario: random
     action_mode: full
+    w_alive: 6.0  # per-step costs are negative: without a bonus, spinning out early pays
+    termination_penalty: 200.0
+    w_action_rate: 0.5
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [128, 128]
-    log_std_init: -0.5
+    log_std_init: -1.5
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   hyperparams:
     n_steps: 256

@@ -62,6 +62,7 @@ class EnvConfig:
     w_effort: float = 0.05
     w_action_rate: float = 0.0
     w_team: float = 0.0
+    w_alive: float = 0.0  # bonus per step survived (full mode from scratch needs it)
     termination_penalty: float = 50.0
     observe_disturbance_estimate: bool = False
     lookahead: tuple[float, ...] = (0.0, 25.0, 50.0, 100.0, 200.0)  # curvature preview [m]
@@ -73,6 +74,7 @@ class EnvConfig:
     random_heading_spread: float = 30.0  # initial heading scatter [deg]
     random_speed: tuple[float, float] = (6.0, 10.0)  # initial surge speed [m/s]
     render_mode: str | None = None
+    backend: str = "numba"  # observation/reward computation: numba (fast) | numpy (reference)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -180,6 +182,7 @@ class EnvConfig:
         choice("model_error", MODEL_ERROR_SIDES)
         choice("action_mode", ACTION_MODES)
         choice("rd_source", RD_SOURCES)
+        choice("backend", ("numba", "numpy"))
         if self.offset_frame is not None:
             choice("offset_frame", OFFSET_FRAMES)
         if self.render_mode is not None:
@@ -194,7 +197,9 @@ class EnvConfig:
             fail("path", f"must be one of {sorted(PATHS)}, waypoints or a Path")
         for name in ("sea_scale", "sync_gain", "w_cross_track", "w_along_track", "w_formation"):
             number(name, 0.0)
-        for name in ("w_speed", "w_effort", "w_action_rate", "w_team", "termination_penalty"):
+        for name in ("w_speed", "w_effort", "w_action_rate", "w_team", "w_alive"):
+            number(name, 0.0)
+        for name in ("termination_penalty",):
             number(name, 0.0)
         for name in ("mass_factor", "damping_factor", "max_thrust", "max_torque", "dt"):
             number(name, 0.0, strict=True)

@@ -42,6 +42,7 @@ REWARD_TERMS = (
     "effort",
     "action_rate",
     "team",
+    "alive",
     "termination",
 )
 
@@ -74,10 +75,20 @@ def observation_names(cfg: EnvConfig) -> list[str]:
     return names
 
 
-class Features:
-    """Computes observations, rewards and terminations for ``sim`` under ``cfg``."""
+BACKENDS = ("numba", "numpy")
 
-    def __init__(self, cfg: EnvConfig, n_envs: int) -> None:
+
+class Features:
+    """Computes observations, rewards and terminations for ``sim`` under ``cfg``.
+
+    ``backend="numpy"`` is the reference implementation (the methods below); ``"numba"``
+    computes the same numbers in one compiled call (:mod:`usv_envs.envs.features_kernel`).
+    """
+
+    def __init__(self, cfg: EnvConfig, n_envs: int, backend: str = "numba") -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend {backend!r} is not one of {list(BACKENDS)}")
+        self.backend = backend
         self.cfg = cfg
         self.names = observation_names(cfg)
         self.obs_dim = len(self.names)
@@ -87,6 +98,95 @@ class Features:
         # Neighbour j of agent i, in index order with i left out.
         self._nbr = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64)
         self._limits = np.array([cfg.max_thrust, cfg.max_torque])
+        self._obs = np.zeros((n_envs, n, self.obs_dim), np.float32)
+        self._terms = np.zeros((n_envs, n, len(REWARD_TERMS) + 1))
+        self._reason = np.zeros(n_envs, np.int64)
+        self._vessel = np.zeros(n_envs, np.int64)
+        self._scales = np.array(
+            [
+                POS_SCALE,
+                NBR_POS_SCALE,
+                NBR_VEL_SCALE,
+                U_SCALE,
+                V_SCALE,
+                R_SCALE,
+                SURGE_ERR_SCALE,
+                KAPPA_SCALE,
+                *DIST_SCALE,
+                OBS_LIMIT,
+                REWARD_ERR_SCALE,
+                REWARD_SPEED_SCALE,
+                REWARD_CLIP,
+                SPIN_OUT_RATE,
+                OVERSPEED,
+            ],
+            dtype=np.float64,
+        )
+        self._weights = np.array(
+            [
+                cfg.w_cross_track,
+                cfg.w_along_track,
+                cfg.w_formation,
+                cfg.w_speed,
+                cfg.w_effort,
+                cfg.w_action_rate,
+                cfg.w_team,
+                cfg.w_alive,
+                cfg.termination_penalty,
+            ]
+        )
+        self._corridor = -1.0 if cfg.corridor is None else float(cfg.corridor)
+        self._zeros = np.zeros((n_envs, n, 2))
+
+    def compute(
+        self,
+        sim: FormationSim,
+        last_action: np.ndarray,
+        energy_rate: np.ndarray | None = None,
+        action_change: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(obs, terms, terminated, reason, vessel) at the current state.
+
+        ``terms`` (B, N, len(REWARD_TERMS) + 1) holds the reward terms in REWARD_TERMS order
+        and their sum last (valid until the next call). Without ``energy_rate`` (at reset)
+        the terms are computed with zero effort.
+        """
+        if energy_rate is None:
+            energy_rate = self._zeros[..., 0]
+        if action_change is None:
+            action_change = self._zeros
+        if self.backend == "numpy":
+            terminated, reason, vessel = self.termination(sim)
+            named = self.rewards(sim, energy_rate, action_change, terminated)
+            terms = np.stack([named[name] for name in (*REWARD_TERMS, "total")], axis=-1)
+            return self.observations(sim, last_action), terms, terminated, reason, vessel
+        from usv_envs.envs.features_kernel import compute_features
+
+        st = sim.state
+        compute_features(
+            st.eta,
+            st.nu,
+            st.mu,
+            st.ctrl,
+            st.theta,
+            st.segments,
+            st.n_segments,
+            self._lookahead,
+            last_action,
+            self._limits,
+            energy_rate,
+            action_change,
+            self._scales,
+            self._weights,
+            self._corridor,
+            self.cfg.observe_disturbance_estimate,
+            self.cfg.action_mode == "residual",
+            self._obs,
+            self._terms,
+            self._reason,
+            self._vessel,
+        )
+        return self._obs.copy(), self._terms, self._reason > 0, self._reason, self._vessel
 
     # ------------------------------------------------------------------ observations
     def observations(self, sim: FormationSim, last_action: np.ndarray) -> np.ndarray:
@@ -173,6 +273,8 @@ class Features:
             "action_rate": -cfg.w_action_rate * 0.5 * np.sum(np.square(action_change), axis=-1),
             "team": -cfg.w_team
             * np.broadcast_to(formation.mean(axis=1, keepdims=True), formation.shape),
+            "alive": cfg.w_alive
+            * np.broadcast_to(~terminated[:, None], formation.shape).astype(np.float64),
             "termination": -cfg.termination_penalty
             * np.broadcast_to(terminated[:, None], formation.shape).astype(np.float64),
         }

@@ -10,6 +10,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
+from usv_envs.control import C
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
 from usv_envs.envs.scenario import initial_state, max_random_segments, random_path, sim_config
@@ -80,6 +81,7 @@ class FormationParallelEnv(ParallelEnv):
     * ``effort`` = -w_effort mean over the step of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2
     * ``action_rate`` = -w_action_rate |a - a_prev|^2 / 2 (smoothness; weight 0 by default)
     * ``team`` = -w_team mean over vessels of min(e_f / 10 m, 10) (shared)
+    * ``alive`` = +w_alive on every step that does not terminate (weight 0 by default)
     * ``termination`` = -termination_penalty on the step that terminates the episode
 
     ## Starting State
@@ -112,7 +114,7 @@ class FormationParallelEnv(ParallelEnv):
     ``max_thrust`` (7000 N), ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``,
     ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` (incl. ``w_action_rate``) and
     ``termination_penalty``, ``observe_disturbance_estimate``, ``lookahead``, ``random_*``
-    ranges, ``render_mode`` (human | rgb_array). See ``usv_envs.envs.config.EnvConfig``.
+    ranges, ``render_mode`` (human | rgb_array), ``backend`` (numba | numpy, the reference). See ``usv_envs.envs.config.EnvConfig``.
 
     ## Version History
 
@@ -135,7 +137,7 @@ class FormationParallelEnv(ParallelEnv):
         self._sim_config = sim_config(cfg)
         segments = max_random_segments(cfg) if cfg.scenario == "random" else None
         self.sim = FormationSim(self._sim_config, n_envs=1, max_segments=segments)
-        self.features = Features(cfg, n_envs=1)
+        self.features = Features(cfg, n_envs=1, backend=cfg.backend)
         self.observation_names = self.features.names
         n = cfg.n_vessels
         self.possible_agents = [f"usv_{i}" for i in range(n)]
@@ -184,7 +186,7 @@ class FormationParallelEnv(ParallelEnv):
         self._cycle = 0
         self._last_action[:] = 0.0
         self._energy_prev[:] = 0.0
-        self._obs = self.features.observations(self.sim, self._last_action)
+        self._obs = self.features.compute(self.sim, self._last_action)[0]
         self._trail = [np.array(self.sim.state.eta[0, :, :2])]
         infos = self._infos(None, "", -1)
         if self.render_mode == "human":
@@ -208,16 +210,17 @@ class FormationParallelEnv(ParallelEnv):
         energy = self.sim.state.energy
         energy_rate = (energy - self._energy_prev) / cfg.agent_period
         self._energy_prev[:] = energy
-        terminated_b, reason_b, vessel_b = self.features.termination(self.sim)
-        terms = self.features.rewards(self.sim, energy_rate, action_change, terminated_b)
-        self._obs = self.features.observations(self.sim, self._last_action)
+        self._obs, terms, terminated_b, reason_b, vessel_b = self.features.compute(
+            self.sim, self._last_action, energy_rate, action_change
+        )
         terminated = bool(terminated_b[0])
         truncated = (not terminated) and self._cycle >= self.max_cycles
         reason = TERMINATION_REASONS[int(reason_b[0])]
         by = int(vessel_b[0])
         agents = self.agents
         obs = self._obs_dict()
-        rewards = {a: float(terms["total"][0, i]) for i, a in enumerate(agents)}
+        totals = terms[0, :, -1].tolist()
+        rewards = {a: totals[i] for i, a in enumerate(agents)}
         infos = self._infos(terms, reason, by)
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
@@ -256,15 +259,23 @@ class FormationParallelEnv(ParallelEnv):
                 f"actions must be a dict mapping each agent to an array of shape (2,), "
                 f"got {type(actions).__name__}"
             )
-        missing = [a for a in self.agents if a not in actions]
-        unknown = [a for a in actions if a not in self.agents]
-        if missing or unknown:
+        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
+            missing = [a for a in self.agents if a not in actions]
+            unknown = [a for a in actions if a not in self.agents]
             raise ValueError(
                 f"actions must have exactly the live agents {self.agents}; "
                 f"missing {missing}, unknown {unknown}"
             )
-        out = np.empty((len(self.possible_agents), 2))
-        for i, agent in enumerate(self.possible_agents):
+        try:
+            out = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
+        except (TypeError, ValueError):
+            out = None
+        if out is None or out.shape != (len(self.possible_agents), 2) or not np.isfinite(out).all():
+            self._explain_bad_action(actions)
+        return np.clip(out, -1.0, 1.0)
+
+    def _explain_bad_action(self, actions: Mapping[str, Any]) -> None:
+        for agent in self.possible_agents:
             try:
                 a = np.asarray(actions[agent], dtype=np.float64)
             except (TypeError, ValueError) as exc:
@@ -275,43 +286,47 @@ class FormationParallelEnv(ParallelEnv):
                 raise ValueError(f"action of {agent} must have shape (2,), got shape {a.shape}")
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"action of {agent} must be finite, got {a.tolist()}")
-            out[i] = a
-        return np.clip(out, -1.0, 1.0)
+        raise ValueError("actions must be finite arrays of shape (2,)")  # pragma: no cover
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
         return {a: self._obs[0, i] for i, a in enumerate(self.possible_agents)}
 
-    def _infos(self, terms: dict | None, reason: str, by: int) -> dict[str, dict]:
+    def _infos(self, terms: np.ndarray | None, reason: str, by: int) -> dict[str, dict]:
         sim = self.sim
         st = sim.state
-        rec = st.record[0]
-        c = sim.ctrl
-        x_e, y_e, psi_t = c("x_e")[0], c("y_e")[0], c("psi_t")[0]
-        form = sim.formation_error[0]
-        speed = np.hypot(st.nu[0, :, 0], st.nu[0, :, 1])
+        rec = st.record[0].copy()  # rows below are views of this copy
+        ref = st.ctrl[0, :, 0:2].copy()
+        ctrl = st.ctrl[0]
+        x_e = ctrl[:, C["x_e"]].tolist()
+        y_e = ctrl[:, C["y_e"]].tolist()
+        psi_t = ctrl[:, C["psi_t"]].tolist()
+        form = np.hypot(ctrl[:, C["form_x"]], ctrl[:, C["form_y"]]).tolist()
+        speed = np.hypot(st.nu[0, :, 0], st.nu[0, :, 1]).tolist()
+        energy = st.energy[0].tolist()
+        rewards = None if terms is None else terms[0].tolist()
         t = float(st.time[0])
         by_name = self.possible_agents[by] if by >= 0 else ""
         infos = {}
         for i, agent in enumerate(self.possible_agents):
             info = {
                 "time": t,
-                "cross_track_error": float(y_e[i]),
-                "along_track_error": float(x_e[i]),
-                "formation_error": float(form[i]),
-                "heading_error": float(psi_t[i]),
-                "speed": float(speed[i]),
-                "tau": rec[i, 0:2].copy(),
-                "tau_reference": st.ctrl[0, i, 0:2].copy(),
-                "disturbance": rec[i, 2:5].copy(),
-                "disturbance_estimate": rec[i, 5:8].copy(),
-                "external_disturbance": rec[i, 8:11].copy(),
-                "control_energy": float(st.energy[0, i]),
+                "cross_track_error": y_e[i],
+                "along_track_error": x_e[i],
+                "formation_error": form[i],
+                "heading_error": psi_t[i],
+                "speed": speed[i],
+                "tau": rec[i, 0:2],
+                "tau_reference": ref[i],
+                "disturbance": rec[i, 2:5],
+                "disturbance_estimate": rec[i, 5:8],
+                "external_disturbance": rec[i, 8:11],
+                "control_energy": energy[i],
                 "termination_reason": reason,
                 "terminated_by": by_name,
             }
-            if terms is not None:
-                for name in REWARD_TERMS:
-                    info[f"reward_{name}"] = float(terms[name][0, i])
+            if rewards is not None:
+                for k, name in enumerate(REWARD_TERMS):
+                    info[f"reward_{name}"] = rewards[i][k]
             infos[agent] = info
         return infos
 

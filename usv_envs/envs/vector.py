@@ -49,7 +49,7 @@ class FormationVectorEnv:
         self._sim_config = sim_config(cfg)
         segments = max_random_segments(cfg) if cfg.scenario == "random" else None
         self.sim = FormationSim(self._sim_config, n_envs=num_envs, max_segments=segments)
-        self.features = Features(cfg, n_envs=num_envs)
+        self.features = Features(cfg, n_envs=num_envs, backend=cfg.backend)
         self.observation_names = self.features.names
         self.obs_dim = self.features.obs_dim
         b, n = num_envs, cfg.n_vessels
@@ -84,7 +84,7 @@ class FormationVectorEnv:
             if s is not None or self._rngs[b] is None:
                 self._rngs[b] = seeding.np_random(s)[0]
         self._reset_envs(np.arange(self.num_envs))
-        self._obs = self.features.observations(self.sim, self._last_action)
+        self._obs = self.features.compute(self.sim, self._last_action)[0]
         return self._obs.copy(), self._infos(None, np.zeros(self.num_envs, np.int64))
 
     def step(
@@ -101,10 +101,11 @@ class FormationVectorEnv:
         energy = self.sim.state.energy
         energy_rate = (energy - self._energy_prev) / cfg.agent_period
         self._energy_prev[:] = energy
-        terminated, reason, vessel = self.features.termination(self.sim)
-        terms = self.features.rewards(self.sim, energy_rate, action_change, terminated)
+        obs, terms, terminated, reason, vessel = self.features.compute(
+            self.sim, self._last_action, energy_rate, action_change
+        )
+        rewards = terms[..., -1].copy()
         truncated = ~terminated & (self._cycles >= self.max_cycles)
-        obs = self.features.observations(self.sim, self._last_action)
         infos = self._infos(terms, reason, vessel)
         done = terminated | truncated
         infos["_final"] = done
@@ -113,10 +114,10 @@ class FormationVectorEnv:
             infos["final_info"] = {k: np.array(v) for k, v in infos.items() if k != "_final"}
             envs = np.flatnonzero(done)
             self._reset_envs(envs)
-            fresh = self.features.observations(self.sim, self._last_action)
+            fresh = self.features.compute(self.sim, self._last_action)[0]
             obs[envs] = fresh[envs]
         self._obs = obs
-        return obs.copy(), terms["total"], terminated, truncated, infos
+        return obs.copy(), rewards, terminated, truncated, infos
 
     def close(self) -> None:
         pass
@@ -172,8 +173,8 @@ class FormationVectorEnv:
             "terminated_by": np.full(self.num_envs, -1) if vessel is None else vessel.copy(),
         }
         if terms is not None:
-            for name in REWARD_TERMS:
-                infos[f"reward_{name}"] = np.array(terms[name])
+            for k, name in enumerate(REWARD_TERMS):
+                infos[f"reward_{name}"] = terms[..., k].copy()
         return infos
 
 

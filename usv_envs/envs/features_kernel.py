@@ -1,0 +1,173 @@
+"""Compiled backend of :mod:`usv_envs.envs.features`: observations, reward terms and
+termination checks for all (env, vessel) pairs in one call, without temporaries.
+
+:class:`usv_envs.envs.features.Features` is the reference implementation (numpy); tests check
+that both agree. The layouts (observation order, reward-term order) are those of
+``observation_names`` and ``REWARD_TERMS``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from usv_envs.control import C
+from usv_envs.paths import path_point
+
+_XE, _YE, _PSIT, _UD, _CHID = C["x_e"], C["y_e"], C["psi_t"], C["u_d"], C["chi_d"]
+_FX, _FY, _HU = C["form_x"], C["form_y"], C["tau_hat_u"]
+
+
+@njit(cache=True, inline="always")
+def _clipped(x: float, limit: float) -> float:
+    if x != x:  # NaN
+        return 0.0
+    return min(max(x, -limit), limit)
+
+
+@njit(cache=True, inline="always")
+def _cost(x: float, scale: float, clip: float) -> float:
+    a = abs(x) / scale
+    if a != a:
+        return clip
+    return min(a, clip)
+
+
+@njit(cache=True)
+def compute_features(
+    eta,
+    nu,
+    mu,
+    ctrl,
+    theta,
+    seg,
+    nseg,
+    lookahead,
+    last_action,
+    limits,
+    energy_rate,
+    action_change,
+    scales,
+    weights,
+    corridor,
+    observe_dist,
+    residual,
+    obs,
+    terms,
+    reason,
+    vessel,
+):  # pragma: no cover - compiled
+    """Fill obs (B, N, D) float32, terms (B, N, T + 1) (last column: total), reason and vessel (B,).
+
+    scales: POS, NBR_POS, NBR_VEL, U, V, R, SURGE_ERR, KAPPA, DIST_U, DIST_V, DIST_R, OBS_LIMIT,
+    REWARD_ERR, REWARD_SPEED, REWARD_CLIP, SPIN_OUT, OVERSPEED.
+    weights: cross_track, along_track, formation, speed, effort, action_rate, team, alive,
+    termination_penalty. corridor < 0 disables the corridor check.
+    """
+    n_envs, n = eta.shape[0], eta.shape[1]
+    lim = scales[11]
+    n_terms = terms.shape[2] - 1
+    for b in range(n_envs):
+        # Termination first: the termination and alive terms need it.
+        code = 0
+        who = -1
+        for check in range(4):
+            for i in range(n):
+                if check == 0:
+                    hit = corridor > 0.0 and abs(ctrl[b, i, _YE]) > corridor
+                elif check == 1:
+                    hit = abs(nu[b, i, 2]) > scales[15]
+                elif check == 2:
+                    hit = math.hypot(nu[b, i, 0], nu[b, i, 1]) > scales[16]
+                else:
+                    hit = False
+                    for j in range(3):
+                        if not (
+                            math.isfinite(eta[b, i, j])
+                            and math.isfinite(nu[b, i, j])
+                            and math.isfinite(mu[b, i, j])
+                        ):
+                            hit = True
+                if hit:
+                    code = check + 1
+                    who = i
+                    break
+        reason[b] = code
+        vessel[b] = who
+        terminated = code > 0
+        team = 0.0
+        for i in range(n):
+            team += _cost(math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY]), scales[12], scales[14])
+        team /= n
+        for i in range(n):
+            psi = eta[b, i, 2]
+            cp = math.cos(psi)
+            sp = math.sin(psi)
+            u, v, r = nu[b, i, 0], nu[b, i, 1], nu[b, i, 2]
+            o = obs[b, i]
+            k = 0
+            o[k] = _clipped(ctrl[b, i, _YE] / scales[0], lim)
+            o[k + 1] = _clipped(ctrl[b, i, _XE] / scales[0], lim)
+            o[k + 2] = _clipped(math.sin(ctrl[b, i, _PSIT]), lim)
+            o[k + 3] = _clipped(math.cos(ctrl[b, i, _PSIT]), lim)
+            htp = psi - ctrl[b, i, _CHID]
+            o[k + 4] = _clipped(math.sin(htp), lim)
+            o[k + 5] = _clipped(math.cos(htp), lim)
+            o[k + 6] = _clipped((u - ctrl[b, i, _UD]) / scales[6], lim)
+            o[k + 7] = _clipped(u / scales[3], lim)
+            o[k + 8] = _clipped(v / scales[4], lim)
+            o[k + 9] = _clipped(r / scales[5], lim)
+            k = 10
+            for m in range(lookahead.shape[0]):
+                kappa = path_point(seg[b], nseg[b], theta[b, i] + lookahead[m])[3]
+                o[k] = _clipped(kappa * scales[7], lim)
+                k += 1
+            fx, fy = ctrl[b, i, _FX], ctrl[b, i, _FY]
+            o[k] = _clipped((cp * fx + sp * fy) / scales[0], lim)
+            o[k + 1] = _clipped((-sp * fx + cp * fy) / scales[0], lim)
+            k += 2
+            vx_i = u * cp - v * sp
+            vy_i = u * sp + v * cp
+            for j in range(n):
+                if j == i:
+                    continue
+                dx = eta[b, j, 0] - eta[b, i, 0]
+                dy = eta[b, j, 1] - eta[b, i, 1]
+                cj = math.cos(eta[b, j, 2])
+                sj = math.sin(eta[b, j, 2])
+                dvx = nu[b, j, 0] * cj - nu[b, j, 1] * sj - vx_i
+                dvy = nu[b, j, 0] * sj + nu[b, j, 1] * cj - vy_i
+                o[k] = _clipped((cp * dx + sp * dy) / scales[1], lim)
+                o[k + 1] = _clipped((-sp * dx + cp * dy) / scales[1], lim)
+                o[k + 2] = _clipped((cp * dvx + sp * dvy) / scales[2], lim)
+                o[k + 3] = _clipped((-sp * dvx + cp * dvy) / scales[2], lim)
+                k += 4
+            o[k] = _clipped(last_action[b, i, 0], lim)
+            o[k + 1] = _clipped(last_action[b, i, 1], lim)
+            k += 2
+            if observe_dist:
+                for j in range(3):
+                    o[k + j] = _clipped(ctrl[b, i, _HU + j] / scales[8 + j], lim)
+                k += 3
+            if residual:
+                o[k] = _clipped(ctrl[b, i, 0] / limits[0], lim)
+                o[k + 1] = _clipped(ctrl[b, i, 1] / limits[1], lim)
+            # Reward terms, in REWARD_TERMS order.
+            t = terms[b, i]
+            formation = _cost(math.hypot(fx, fy), scales[12], scales[14])
+            t[0] = -weights[0] * _cost(ctrl[b, i, _YE], scales[12], scales[14])
+            t[1] = -weights[1] * _cost(ctrl[b, i, _XE], scales[12], scales[14])
+            t[2] = -weights[2] * formation
+            t[3] = -weights[3] * _cost(u - ctrl[b, i, _UD], scales[13], scales[14])
+            e = energy_rate[b, i]
+            t[4] = -weights[4] * (e if e == e else 2.0)
+            da0, da1 = action_change[b, i, 0], action_change[b, i, 1]
+            t[5] = -weights[5] * 0.5 * (da0 * da0 + da1 * da1)
+            t[6] = -weights[6] * team
+            t[7] = 0.0 if terminated else weights[7]
+            t[8] = -weights[8] if terminated else 0.0
+            total = 0.0
+            for m in range(n_terms):
+                total += t[m]
+            t[n_terms] = total
