@@ -202,3 +202,21 @@ def test_truncation_at_max_cycles():
         _, _, terms, truncs, _ = env.step({a: np.zeros(2) for a in env.agents})
         assert not any(terms.values())
         assert all(truncs.values()) == (k == 2)
+
+
+def test_constant_residual_thrust_does_not_spoil_path_following():
+    # The reference predicts u_dot (for beta_dot in r_d) from the applied surge force, residual
+    # included; predicting it from its own output alone biased r_d and cost ~3 m of y_e RMS.
+    from usv_envs import FormationVectorEnv
+
+    errors = {}
+    for thrust in (0.0, -0.8):
+        venv = FormationVectorEnv(4, scenario="random", residual_scale=(0.5, 0.0))
+        venv.reset(seed=101)
+        y_e = []
+        for k in range(600):
+            _, _, _, _, info = venv.step(np.tile([thrust, 0.0], (4, 3, 1)))
+            if k >= 200:
+                y_e.append(info["cross_track_error"])
+        errors[thrust] = float(np.sqrt(np.mean(np.square(y_e))))
+    assert errors[-0.8] < 2 * errors[0.0] + 0.05

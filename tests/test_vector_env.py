@@ -122,8 +122,8 @@ def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels):
     actions = np.random.default_rng(0).uniform(-1, 1, size=(80, 4, n_vessels, 2))
     actions[40:, 1] = 1.0  # drive one sub-env into a spin-out termination
     for a in actions:
-        o1, r1, t1, tr1, i1 = fast.step(a)
-        o2, r2, t2, tr2, i2 = ref.step(a)
+        o1, r1, t1, _tr1, i1 = fast.step(a)
+        o2, r2, t2, _tr2, i2 = ref.step(a)
         np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-6)
         np.testing.assert_allclose(r1, r2, rtol=1e-12, atol=1e-12)
         np.testing.assert_array_equal(t1, t2)

@@ -74,6 +74,7 @@ def reference_control(
     kappa: float,
     speed_factor: float,
     u_d: float,
+    surge_offset: float,
     out,
 ) -> None:
     """Evaluate the reference controller at one vessel state; write CTRL_FIELDS into ``out``.
@@ -87,6 +88,8 @@ def reference_control(
             [rad/s]; numerical: filtered psi_d [rad], filtered r_d [rad/s]).
         x_d, y_d, chi_d, kappa, speed_factor: the vessel's path point at its theta.
         u_d: surge set point [m/s].
+        surge_offset: surge force added to this controller's output (residual mode) [N]; the
+            applied force clip(tau_u + offset) is what the model predicts u_dot from.
         out: float array of length N_CTRL.
     """
     x_e, y_e = frenet_errors(x, y, x_d, y_d, chi_d)
@@ -107,7 +110,8 @@ def reference_control(
     tau_u = _clip(m.m11 * (-g.k_u * (u - u_d)) - m.m22 * v * r + d1 * u - h0, g.max_thrust)
 
     # beta_dot from the nominal model's accelerations (SPEC Sec. 8 A).
-    du = (m.m22 * v * r - d1 * u + tau_u + h0) / m.m11
+    applied_u = _clip(tau_u + surge_offset, g.max_thrust)
+    du = (m.m22 * v * r - d1 * u + applied_u + h0) / m.m11
     dv = (-m.m11 * u * r - d2 * v + h1) / m.m22
     beta_dot = (u * dv - v * du) / speed2 if speed2 > 1e-9 else 0.0
     y_e_dot = speed * math.sin(chi_e) - x_e * chi_d_dot

@@ -120,9 +120,27 @@ def _surge_setpoint(
 
 @njit(cache=True)
 def _evaluate_env(
-    b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, record
+    b,
+    model,
+    g,
+    st_eta,
+    st_nu,
+    st_mu,
+    st_theta,
+    st_filt,
+    seg,
+    nseg,
+    offsets,
+    ctrl,
+    record,
+    tau_offset,
+    use_offset,
 ):  # pragma: no cover - compiled
-    """Evaluate the controller of every vessel of env b (leader first) at the current state."""
+    """Evaluate the controller of every vessel of env b (leader first) at the current state.
+
+    With ``use_offset`` (residual mode) the surge force added to the reference is part of the
+    applied input the controller's model predicts u_dot from (for beta_dot in r_d).
+    """
     n = st_eta.shape[1]
     frame = g.offset_frame
     theta_0 = st_theta[b, 0]
@@ -153,6 +171,7 @@ def _evaluate_env(
             kappa,
             sf,
             u_d,
+            tau_offset[b, i, 0] if use_offset else 0.0,
             ctrl[b, i],
         )
         if i == 0:
@@ -225,6 +244,25 @@ def _advance(
     for b in range(n_envs):
         if not active[b]:
             continue
+        if use_reference:
+            # The residual of this call is known: re-evaluate with it (u_dot prediction).
+            _evaluate_env(
+                b,
+                model,
+                g,
+                st_eta,
+                st_nu,
+                st_mu,
+                st_theta,
+                st_filt,
+                seg,
+                nseg,
+                offsets,
+                ctrl,
+                record,
+                tau_offset,
+                True,
+            )
         for step in range(n_steps):
             for i in range(n):
                 ox, oy = offsets[b, i, 0], offsets[b, i, 1]
@@ -351,6 +389,8 @@ def _advance(
                 offsets,
                 ctrl,
                 record,
+                tau_offset,
+                use_reference,
             )
 
 
@@ -381,6 +421,7 @@ def _initialise(
 ):  # pragma: no cover - compiled
     """Start observers (tau_hat = 0) and r_d filters at rest, then evaluate the controller."""
     n = st_eta.shape[1]
+    no_offset = np.zeros((1, 1, 2))
     for b in envs:
         for i in range(n):
             u, v, r = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
@@ -390,14 +431,42 @@ def _initialise(
             st_filt[b, i, 0] = 0.0
             st_filt[b, i, 1] = 0.0
         _evaluate_env(
-            b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, record
+            b,
+            model,
+            g,
+            st_eta,
+            st_nu,
+            st_mu,
+            st_theta,
+            st_filt,
+            seg,
+            nseg,
+            offsets,
+            ctrl,
+            record,
+            no_offset,
+            False,
         )
         for i in range(n):
             f0, f1 = initial_filter_states(g, ctrl[b, i])
             st_filt[b, i, 0] = f0
             st_filt[b, i, 1] = f1
         _evaluate_env(
-            b, model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, record
+            b,
+            model,
+            g,
+            st_eta,
+            st_nu,
+            st_mu,
+            st_theta,
+            st_filt,
+            seg,
+            nseg,
+            offsets,
+            ctrl,
+            record,
+            no_offset,
+            False,
         )
         for i in range(n):
             for j in range(N_RECORD):

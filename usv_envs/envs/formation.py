@@ -112,9 +112,10 @@ class FormationParallelEnv(ParallelEnv):
     none), ``mass_factor``, ``damping_factor``, ``observer``, ``sync_gain``, ``rd_source``,
     ``action_mode`` (full | residual), ``residual_scale`` (0.2, or a (thrust, torque) pair),
     ``max_thrust`` (7000 N), ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``,
-    ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` (incl. ``w_action_rate``) and
+    ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
     ``termination_penalty``, ``observe_disturbance_estimate``, ``lookahead``, ``random_*``
-    ranges, ``render_mode`` (human | rgb_array), ``backend`` (numba | numpy, the reference). See ``usv_envs.envs.config.EnvConfig``.
+    ranges, ``render_mode`` (human | rgb_array), ``backend`` (numba | numpy reference).
+    See ``usv_envs.envs.config.EnvConfig``.
 
     ## Version History
 
