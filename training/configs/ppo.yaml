@@ -29,7 +29,8 @@ full:
   env:
     scenario: random
     action_mode: full
-    w_alive: 6.0  # per-step costs are negative: without a bonus, spinning out early pays
+    w_progress: 4.0  # without it the agent learned to stop (errors vanish at 0.4 m/s)
+    w_alive: 2.0  # per-step costs are negative: without a bonus, spinning out early pays
     termination_penalty: 200.0
     w_action_rate: 0.5
   policy: MlpPolicy

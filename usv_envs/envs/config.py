@@ -62,6 +62,7 @@ class EnvConfig:
     w_effort: float = 0.05
     w_action_rate: float = 0.0
     w_team: float = 0.0
+    w_progress: float = 0.0  # reward for the path-parameter rate / 8 m/s
     w_alive: float = 0.0  # bonus per step survived (full mode from scratch needs it)
     termination_penalty: float = 50.0
     observe_disturbance_estimate: bool = False
@@ -197,7 +198,7 @@ class EnvConfig:
             fail("path", f"must be one of {sorted(PATHS)}, waypoints or a Path")
         for name in ("sea_scale", "sync_gain", "w_cross_track", "w_along_track", "w_formation"):
             number(name, 0.0)
-        for name in ("w_speed", "w_effort", "w_action_rate", "w_team", "w_alive"):
+        for name in ("w_speed", "w_effort", "w_action_rate", "w_team", "w_progress", "w_alive"):
             number(name, 0.0)
         for name in ("termination_penalty",):
             number(name, 0.0)

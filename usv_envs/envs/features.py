@@ -28,6 +28,7 @@ OBS_LIMIT = 10.0  # every observation is clipped to [-10, 10]
 REWARD_ERR_SCALE = 10.0  # [m]
 REWARD_SPEED_SCALE = 1.0  # [m/s]
 REWARD_CLIP = 10.0
+PROGRESS_MIN, PROGRESS_MAX = -1.0, 1.5  # progress term: path-parameter rate / 8 m/s, clipped
 
 # Termination thresholds.
 SPIN_OUT_RATE = 1.5  # |r| above this is a spin-out [rad/s]
@@ -42,6 +43,7 @@ REWARD_TERMS = (
     "effort",
     "action_rate",
     "team",
+    "progress",
     "alive",
     "termination",
 )
@@ -119,6 +121,8 @@ class Features:
                 REWARD_CLIP,
                 SPIN_OUT_RATE,
                 OVERSPEED,
+                PROGRESS_MIN,
+                PROGRESS_MAX,
             ],
             dtype=np.float64,
         )
@@ -131,6 +135,7 @@ class Features:
                 cfg.w_effort,
                 cfg.w_action_rate,
                 cfg.w_team,
+                cfg.w_progress,
                 cfg.w_alive,
                 cfg.termination_penalty,
             ]
@@ -273,6 +278,8 @@ class Features:
             "action_rate": -cfg.w_action_rate * 0.5 * np.sum(np.square(action_change), axis=-1),
             "team": -cfg.w_team
             * np.broadcast_to(formation.mean(axis=1, keepdims=True), formation.shape),
+            "progress": cfg.w_progress
+            * np.clip(np.nan_to_num(sim.ctrl("theta_dot")) / U_SCALE, PROGRESS_MIN, PROGRESS_MAX),
             "alive": cfg.w_alive
             * np.broadcast_to(~terminated[:, None], formation.shape).astype(np.float64),
             "termination": -cfg.termination_penalty

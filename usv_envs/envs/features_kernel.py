@@ -16,7 +16,7 @@ from usv_envs.control import C
 from usv_envs.paths import path_point
 
 _XE, _YE, _PSIT, _UD, _CHID = C["x_e"], C["y_e"], C["psi_t"], C["u_d"], C["chi_d"]
-_FX, _FY, _HU = C["form_x"], C["form_y"], C["tau_hat_u"]
+_FX, _FY, _HU, _TD = C["form_x"], C["form_y"], C["tau_hat_u"], C["theta_dot"]
 
 
 @njit(cache=True, inline="always")
@@ -61,9 +61,9 @@ def compute_features(
     """Fill obs (B, N, D) float32, terms (B, N, T + 1) (last column: total), reason and vessel (B,).
 
     scales: POS, NBR_POS, NBR_VEL, U, V, R, SURGE_ERR, KAPPA, DIST_U, DIST_V, DIST_R, OBS_LIMIT,
-    REWARD_ERR, REWARD_SPEED, REWARD_CLIP, SPIN_OUT, OVERSPEED.
-    weights: cross_track, along_track, formation, speed, effort, action_rate, team, alive,
-    termination_penalty. corridor < 0 disables the corridor check.
+    REWARD_ERR, REWARD_SPEED, REWARD_CLIP, SPIN_OUT, OVERSPEED, PROGRESS_MIN, PROGRESS_MAX.
+    weights: cross_track, along_track, formation, speed, effort, action_rate, team, progress,
+    alive, termination_penalty. corridor < 0 disables the corridor check.
     """
     n_envs, n = eta.shape[0], eta.shape[1]
     lim = scales[11]
@@ -165,8 +165,11 @@ def compute_features(
             da0, da1 = action_change[b, i, 0], action_change[b, i, 1]
             t[5] = -weights[5] * 0.5 * (da0 * da0 + da1 * da1)
             t[6] = -weights[6] * team
-            t[7] = 0.0 if terminated else weights[7]
-            t[8] = -weights[8] if terminated else 0.0
+            rate = ctrl[b, i, _TD]
+            rate = 0.0 if rate != rate else rate / scales[3]
+            t[7] = weights[7] * min(max(rate, scales[17]), scales[18])
+            t[8] = 0.0 if terminated else weights[8]
+            t[9] = -weights[9] if terminated else 0.0
             total = 0.0
             for m in range(n_terms):
                 total += t[m]
