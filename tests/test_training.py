@@ -87,6 +87,24 @@ def test_cli_smoke_trains(tmp_path, algo, mode):
         )
         assert proc.returncode == 0, proc.stderr[-2000:]
         assert (tmp_path / "ev" / "results.json").is_file()
+        # a checkpoint trained for another observation layout: a message naming the mismatch
+        cfg = (out / "config.yaml").read_text()
+        (out / "config.yaml").write_text(
+            cfg.replace("max_cycles: 40", "max_cycles: 40\n  n_vessels: 1")
+        )
+        proc = _cli(
+            "evaluate",
+            "--policy",
+            str(out),
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path / "ev2"),
+            "--no-plots",
+        )
+        assert proc.returncode == 2
+        assert "model expects observations of shape" in proc.stderr
+        assert "Traceback" not in proc.stderr
 
 
 @pytest.mark.parametrize(

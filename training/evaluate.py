@@ -10,7 +10,8 @@ Metrics per episode, averaged over vessels (SI units): ``cross_track_rms`` and
 ``formation_error_rms`` over the steady window (t >= 200 s on the paper scenario, t >= 50 s
 on random ones); ``kink_max``: max |y_e| in the first 400 m after the kink (paper) or max |y_e|
 in the steady window (random paths have no kinks); ``control_energy``: the integral of
-(tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt per vessel [s]; ``terminated`` (0/1).
+(tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt per vessel [s]; ``mean_speed``: mean surge
+speed [m/s] (a policy that stops has small errors: this shows it); ``terminated`` (0/1).
 """
 
 from __future__ import annotations
@@ -157,7 +158,7 @@ def run_episode(
     if policy.reset is not None:
         policy.reset(seed)
     obs, _ = env.reset(seed=seed)
-    logs: dict[str, list] = {"time": [], "pos": [], "y_e": [], "form": [], "theta": []}
+    logs: dict[str, list] = {"time": [], "pos": [], "y_e": [], "form": [], "theta": [], "u": []}
     terminated = False
     reason = ""
     while env.agents:
@@ -168,6 +169,7 @@ def run_episode(
         logs["y_e"].append(env.sim.ctrl("y_e")[0].copy())
         logs["form"].append(env.sim.formation_error[0].copy())
         logs["theta"].append(st.theta[0].copy())
+        logs["u"].append(st.nu[0, :, 0].copy())
         if any(terms.values()):
             terminated = True
             reason = infos["usv_0"]["termination_reason"]
@@ -193,6 +195,7 @@ def run_episode(
         "formation_error_rms": rms(form[steady]),
         "kink_max": kink_max,
         "control_energy": float(np.mean(env.sim.state.energy[0])),
+        "mean_speed": float(np.mean(arrays["u"])) if t.size else math.nan,
         "terminated": int(terminated),
         "termination_reason": reason,
         "duration": float(t[-1]) if t.size else 0.0,
@@ -224,6 +227,7 @@ def summarise(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         "formation_error_rms": mean("formation_error_rms"),
         "kink_max": mean("kink_max"),
         "control_energy": mean("control_energy"),
+        "mean_speed": mean("mean_speed"),
         "terminations": int(sum(e["terminated"] for e in episodes)),
         "episodes": len(episodes),
     }
@@ -290,10 +294,12 @@ def markdown_table(name: str, scenario: str, summary: dict[str, Any]) -> str:
 
     return (
         "| policy | scenario | episodes | cross-track RMS [m] | formation RMS [m] | kink max [m] "
-        "| control energy [s] | terminations |\n|---|---|---|---|---|---|---|---|\n"
+        "| control energy [s] | mean speed [m/s] | terminations |\n"
+        "|---|---|---|---|---|---|---|---|---|\n"
         f"| {name} | {scenario} | {summary['episodes']} | {f(summary['cross_track_rms'], '.3f')} "
         f"| {f(summary['formation_error_rms'], '.2f')} | {f(summary['kink_max'], '.2f')} "
-        f"| {f(summary['control_energy'], '.2f')} | {summary['terminations']} |\n"
+        f"| {f(summary['control_energy'], '.2f')} | {f(summary['mean_speed'], '.2f')} "
+        f"| {summary['terminations']} |\n"
     )
 
 
