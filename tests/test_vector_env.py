@@ -129,3 +129,15 @@ def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels):
         np.testing.assert_array_equal(t1, t2)
         np.testing.assert_array_equal(i1["termination_reason"], i2["termination_reason"])
         np.testing.assert_array_equal(i1["terminated_by"], i2["terminated_by"])
+
+
+def test_threaded_kernel_agrees_with_the_serial_one():
+    serial = FormationVectorEnv(6, scenario="random", num_threads=1)
+    threaded = FormationVectorEnv(6, scenario="random", num_threads=2)
+    o1, _ = serial.reset(seed=5)
+    o2, _ = threaded.reset(seed=5)
+    for a in np.random.default_rng(0).uniform(-1, 1, size=(30, 6, 3, 2)):
+        o1, r1, *_ = serial.step(a)
+        o2, r2, *_ = threaded.step(a)
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(r1, r2)

@@ -95,6 +95,8 @@ class FormationSim:
         n_envs: batch size B.
         max_segments: capacity of the per-env path tables (random paths may differ per env).
         disturbance: replaces the sea of ``config`` (e.g. a constant force for observer tests).
+        num_threads: numba threads over envs; 1 (default) keeps the kernel single-threaded,
+            which is what a training process that also runs torch should use.
     """
 
     def __init__(
@@ -103,8 +105,10 @@ class FormationSim:
         n_envs: int = 1,
         max_segments: int | None = None,
         disturbance: SeaKernelParams | None = None,
+        num_threads: int = 1,
     ) -> None:
         self.config = config
+        self.num_threads = int(num_threads)
         self.n_envs = int(n_envs)
         self.n_vessels = config.n_vessels
         cap = max(config.path.n_segments, max_segments or 0)
@@ -189,6 +193,11 @@ class FormationSim:
                     noise[b] = rngs[b].standard_normal((n_steps, self.n_vessels, 2, 3, 2))
         else:
             noise = self._no_noise
+        parallel = self.num_threads > 1 and self.n_envs > 1
+        if parallel:
+            import numba
+
+            numba.set_num_threads(self.num_threads)
         advance(
             self.state,
             n_steps,
@@ -201,6 +210,7 @@ class FormationSim:
             bool(use_reference),
             noise,
             active,
+            parallel,
         )
 
     # ------------------------------------------------------------------ read-outs

@@ -22,7 +22,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from usv_envs.control import N_CTRL, C, initial_filter_states, reference_control
 from usv_envs.dynamics import body_acceleration, kinematics
@@ -208,8 +208,7 @@ def _derivative(
     dy[9] = path_parameter_rate(speed, chi_e, x_e, g.k_x, sf)
 
 
-@njit(cache=True)
-def _advance(
+def _advance_body(
     n_steps,
     dt,
     plant,
@@ -236,14 +235,14 @@ def _advance(
 ):  # pragma: no cover - compiled
     n_envs, n = st_eta.shape[0], st_eta.shape[1]
     frame = g.offset_frame
-    y0 = np.empty(N_DYN)
-    yt = np.empty(N_DYN)
-    k = np.empty((4, N_DYN))
-    te = np.zeros((3, 3))  # sea forces at t, t + dt/2, t + dt [N, N, N m]
     h2 = 0.5 * dt
-    for b in range(n_envs):
+    for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
         if not active[b]:
             continue
+        y0 = np.empty(N_DYN)
+        yt = np.empty(N_DYN)
+        k = np.empty((4, N_DYN))
+        te = np.zeros((3, 3))  # sea forces at t, t + dt/2, t + dt [N, N, N m]
         if use_reference:
             # The residual of this call is known: re-evaluate with it (u_dot prediction).
             _evaluate_env(
@@ -394,6 +393,10 @@ def _advance(
             )
 
 
+_advance = njit(cache=True)(_advance_body)
+_advance_parallel = njit(cache=True, parallel=True)(_advance_body)
+
+
 @njit(cache=True, inline="always")
 def _sea_samples(sea_p, x, noise, b, step, i, te):  # pragma: no cover - compiled
     """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance x by dt."""
@@ -508,6 +511,7 @@ def advance(
     use_reference: bool,
     noise: np.ndarray,
     active: np.ndarray,
+    parallel: bool = False,
 ) -> None:
     """Advance every active env of ``state`` by ``n_steps`` physics steps, in place.
 
@@ -516,8 +520,10 @@ def advance(
         use_reference: add the reference controller's output to ``tau_offset``.
         noise: (B, n_steps, N, 2, 3, 2) unit normals for the sea (ignored when calm).
         active: (B,) bool, envs to step.
+        parallel: step envs on numba's threads (``numba.set_num_threads`` sets how many).
     """
-    _advance(
+    kernel = _advance_parallel if parallel else _advance
+    kernel(
         n_steps,
         dt,
         plant,

@@ -75,6 +75,7 @@ class EnvConfig:
     random_heading_spread: float = 30.0  # initial heading scatter [deg]
     random_speed: tuple[float, float] = (6.0, 10.0)  # initial surge speed [m/s]
     render_mode: str | None = None
+    num_threads: int = 1  # numba threads over sub-envs (vector env); keep 1 beside torch
     backend: str = "numba"  # observation/reward computation: numba (fast) | numpy (reference)
 
     # ------------------------------------------------------------------ derived
@@ -216,6 +217,13 @@ class EnvConfig:
         number("random_position_spread", 0.0)
         number("random_heading_spread", 0.0)
         integer("decimation", 1, optional=True)
+        integer("num_threads", 1)
+        import numba
+
+        if self.num_threads > numba.config.NUMBA_NUM_THREADS:
+            fail(
+                "num_threads", f"must be <= {numba.config.NUMBA_NUM_THREADS} (numba's thread pool)"
+            )
         integer("max_cycles", 1, optional=True)
         if self.dt > 1.0:
             fail("dt", "physics step above 1 s is too coarse for this vessel (0.05 s recommended)")

@@ -48,7 +48,9 @@ class FormationVectorEnv:
         self.max_cycles = cfg.cycles
         self._sim_config = sim_config(cfg)
         segments = max_random_segments(cfg) if cfg.scenario == "random" else None
-        self.sim = FormationSim(self._sim_config, n_envs=num_envs, max_segments=segments)
+        self.sim = FormationSim(
+            self._sim_config, n_envs=num_envs, max_segments=segments, num_threads=cfg.num_threads
+        )
         self.features = Features(cfg, n_envs=num_envs, backend=cfg.backend)
         self.observation_names = self.features.names
         self.obs_dim = self.features.obs_dim
