@@ -162,6 +162,9 @@ def format_table(r: dict[str, Any]) -> str:
         lines.append(
             f"| FormationVectorEnv, residual, num_envs={k}, 3 vessels | {f(v)} vessel-steps/s |"
         )
+    for k, v in r["vector_vessel_steps_per_s_threaded"].items():
+        threads = r["vector_threads"]
+        lines.append(f"| same, num_envs={k}, {threads} numba threads | {f(v)} vessel-steps/s |")
     for k, v in r["vector_scaling_vessel_steps_per_s"].items():
         lines.append(
             f"| FormationVectorEnv, residual, num_envs=64, n_vessels={k} | {f(v)} vessel-steps/s |"

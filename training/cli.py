@@ -6,8 +6,19 @@ Subcommands import their modules lazily so that ``usv-envs reproduce`` needs no 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
+
+# (name, module with add_arguments/main, help). Each module imports its heavy dependencies
+# (torch, SB3) inside its functions, so `usv-envs reproduce` needs neither.
+SUBCOMMANDS = (
+    ("reproduce", "baselines.reproduce", "paper scenario, reference controller: metrics, figures"),
+    ("train", "training.train", "train an SB3 agent (shared policy over vessels)"),
+    ("evaluate", "training.evaluate", "score a policy (reference, learned, ...) on scenarios"),
+    ("bench", "training.bench", "env throughput, with MPE2 / Pendulum ratios and PPO share"),
+    ("soak", "baselines.soak", "random actions on rough seas: no NaN/inf, every end explained"),
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -17,37 +28,11 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="usv-envs", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    from baselines import reproduce
-
-    p = sub.add_parser(
-        "reproduce", help="paper scenario with the reference controller: metrics + figures"
-    )
-    reproduce.add_arguments(p)
-    p.set_defaults(handler=reproduce.main)
-
-    from training import train
-
-    p = sub.add_parser("train", help="train an SB3 agent (shared policy over vessels)")
-    train.add_arguments(p)
-    p.set_defaults(handler=train.main)
-
-    from training import evaluate
-
-    p = sub.add_parser("evaluate", help="score a policy (reference, learned, ...) on scenarios")
-    evaluate.add_arguments(p)
-    p.set_defaults(handler=evaluate.main)
-
-    from training import bench
-
-    p = sub.add_parser("bench", help="env throughput, with MPE2 / Pendulum ratios and PPO share")
-    bench.add_arguments(p)
-    p.set_defaults(handler=bench.main)
-
-    from baselines import soak
-
-    p = sub.add_parser("soak", help="random actions on rough seas: no NaN/inf, every end explained")
-    soak.add_arguments(p)
-    p.set_defaults(handler=soak.main)
+    for name, module, help_text in SUBCOMMANDS:
+        mod = importlib.import_module(module)
+        p = sub.add_parser(name, help=help_text)
+        mod.add_arguments(p)
+        p.set_defaults(handler=mod.main)
     return parser
 
 

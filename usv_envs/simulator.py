@@ -235,7 +235,6 @@ def _advance_body(
 ):  # pragma: no cover - compiled
     n_envs, n = st_eta.shape[0], st_eta.shape[1]
     frame = g.offset_frame
-    h2 = 0.5 * dt
     for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
         if not active[b]:
             continue
@@ -279,23 +278,34 @@ def _advance_body(
                 y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[9] = st_theta[b, i]
-                _derivative(
-                    plant,
-                    model,
-                    g,
-                    seg[b],
-                    nseg[b],
-                    ox,
-                    oy,
-                    frame,
-                    y0,
-                    tau_u,
-                    tau_r,
-                    te[0, 0],
-                    te[0, 1],
-                    te[0, 2],
-                    k[0],
-                )
+                # Classical RK4; stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and
+                # sees the sea sample at t, t + dt/2, t + dt/2, t + dt.
+                for stage in range(4):
+                    if stage == 0:
+                        for j in range(N_DYN):
+                            yt[j] = y0[j]
+                    else:
+                        c = 0.5 * dt if stage < 3 else dt
+                        for j in range(N_DYN):
+                            yt[j] = y0[j] + c * k[stage - 1, j]
+                    row = (stage + 1) // 2
+                    _derivative(
+                        plant,
+                        model,
+                        g,
+                        seg[b],
+                        nseg[b],
+                        ox,
+                        oy,
+                        frame,
+                        yt,
+                        tau_u,
+                        tau_r,
+                        te[row, 0],
+                        te[row, 1],
+                        te[row, 2],
+                        k[stage],
+                    )
                 # Records at the step start.
                 rec = record[b, i]
                 rec[0] = tau_u
@@ -307,63 +317,6 @@ def _advance_body(
                 e0, e1, e2 = observer_estimate(model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5])
                 rec[5], rec[6], rec[7] = e0, e1, e2
                 rec[8], rec[9], rec[10] = te[0, 0], te[0, 1], te[0, 2]
-                for j in range(N_DYN):
-                    yt[j] = y0[j] + h2 * k[0, j]
-                _derivative(
-                    plant,
-                    model,
-                    g,
-                    seg[b],
-                    nseg[b],
-                    ox,
-                    oy,
-                    frame,
-                    yt,
-                    tau_u,
-                    tau_r,
-                    te[1, 0],
-                    te[1, 1],
-                    te[1, 2],
-                    k[1],
-                )
-                for j in range(N_DYN):
-                    yt[j] = y0[j] + h2 * k[1, j]
-                _derivative(
-                    plant,
-                    model,
-                    g,
-                    seg[b],
-                    nseg[b],
-                    ox,
-                    oy,
-                    frame,
-                    yt,
-                    tau_u,
-                    tau_r,
-                    te[1, 0],
-                    te[1, 1],
-                    te[1, 2],
-                    k[2],
-                )
-                for j in range(N_DYN):
-                    yt[j] = y0[j] + dt * k[2, j]
-                _derivative(
-                    plant,
-                    model,
-                    g,
-                    seg[b],
-                    nseg[b],
-                    ox,
-                    oy,
-                    frame,
-                    yt,
-                    tau_u,
-                    tau_r,
-                    te[2, 0],
-                    te[2, 1],
-                    te[2, 2],
-                    k[3],
-                )
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]

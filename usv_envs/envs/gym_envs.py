@@ -21,7 +21,27 @@ class _SingleVessel(FormationParallelEnv):
     _fixed = {"n_vessels": 1}
 
 
-class USVPathFollowingEnv(gym.Env):
+class _ParallelBacked(gym.Env):
+    """A Gymnasium env backed by a formation ParallelEnv ``self.par`` (one RNG: the env's)."""
+
+    par: FormationParallelEnv
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        return self.par.np_random if self.par.np_random is not None else super().np_random
+
+    @np_random.setter
+    def np_random(self, value: np.random.Generator) -> None:
+        self.par.np_random = value
+
+    def render(self):
+        return self.par.render()
+
+    def close(self) -> None:
+        self.par.close()
+
+
+class USVPathFollowingEnv(_ParallelBacked):
     """## Description
 
     One underactuated vessel follows a path (paper path by default) under the sea and model
@@ -68,22 +88,8 @@ class USVPathFollowingEnv(gym.Env):
         obs, rew, term, trunc, infos = self.par.step({"usv_0": action})
         return obs["usv_0"], rew["usv_0"], term["usv_0"], trunc["usv_0"], infos["usv_0"]
 
-    @property
-    def np_random(self) -> np.random.Generator:
-        return self.par.np_random if self.par.np_random is not None else super().np_random
 
-    @np_random.setter
-    def np_random(self, value: np.random.Generator) -> None:
-        self.par.np_random = value
-
-    def render(self):
-        return self.par.render()
-
-    def close(self) -> None:
-        self.par.close()
-
-
-class USVFormationEnv(gym.Env):
+class USVFormationEnv(_ParallelBacked):
     """## Description
 
     The whole formation as one agent: the joint action of all vessels, the concatenated
@@ -155,17 +161,3 @@ class USVFormationEnv(gym.Env):
         done_t = any(term.values())
         done_tr = any(trunc.values())
         return self._flat(obs), reward, done_t, done_tr, self._info(infos)
-
-    @property
-    def np_random(self) -> np.random.Generator:
-        return self.par.np_random if self.par.np_random is not None else super().np_random
-
-    @np_random.setter
-    def np_random(self, value: np.random.Generator) -> None:
-        self.par.np_random = value
-
-    def render(self):
-        return self.par.render()
-
-    def close(self) -> None:
-        self.par.close()
