@@ -6,20 +6,23 @@ residual:
   env:
     scenario: random
     action_mode: residual
-    residual_scale: [0.5, 0.0]  # thrust only: the formation is an along-track problem
+    residual_scale: [1.0, 0.0]  # thrust only: the formation is an along-track problem
     w_cross_track: 5.0  # do not trade the reference's path accuracy for formation
+    w_formation: 2.0
+    w_speed: 0.0  # closing the formation needs speed changes
+    w_effort: 0.0  # with it the agent learned to save energy by slowing everyone down
     w_action_rate: 2.0  # bang-bang thrust shakes the heading loop (seen in training)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [64, 64]
-    log_std_init: -1.0
+    log_std_init: -0.5
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   hyperparams:
     n_steps: 128
     batch_size: 1024
-    n_epochs: 5
+    n_epochs: 10
     learning_rate: 3.0e-4
-    gamma: 0.995
+    gamma: 0.998
     gae_lambda: 0.95
     clip_range: 0.2
     ent_coef: 0.0

@@ -28,7 +28,7 @@ OBS_LIMIT = 10.0  # every observation is clipped to [-10, 10]
 REWARD_ERR_SCALE = 10.0  # [m]
 REWARD_SPEED_SCALE = 1.0  # [m/s]
 REWARD_CLIP = 10.0
-PROGRESS_MIN, PROGRESS_MAX = -1.0, 1.5  # progress term: path-parameter rate / 8 m/s, clipped
+PROGRESS_MIN, PROGRESS_MAX = -1.0, 1.0  # progress term: path-parameter rate / 8 m/s, clipped
 
 # Termination thresholds.
 SPIN_OUT_RATE = 1.5  # |r| above this is a spin-out [rad/s]

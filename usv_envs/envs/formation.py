@@ -81,7 +81,7 @@ class FormationParallelEnv(ParallelEnv):
     * ``effort`` = -w_effort mean over the step of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2
     * ``action_rate`` = -w_action_rate |a - a_prev|^2 / 2 (smoothness; weight 0 by default)
     * ``team`` = -w_team mean over vessels of min(e_f / 10 m, 10) (shared)
-    * ``progress`` = +w_progress clip(theta_dot / 8 m/s, -1, 1.5), progress along the path
+    * ``progress`` = +w_progress clip(theta_dot / 8 m/s, -1, 1), progress along the path
       (weight 0 by default; without it a full-mode agent learns to stop)
     * ``alive`` = +w_alive on every step that does not terminate (weight 0 by default)
     * ``termination`` = -termination_penalty on the step that terminates the episode
