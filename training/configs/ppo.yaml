@@ -9,7 +9,7 @@ residual:
     residual_scale: [1.0, 0.0]  # thrust only: the formation is an along-track problem
     w_cross_track: 5.0  # do not trade the reference's path accuracy for formation
     w_formation: 2.0
-    w_speed: 0.0  # closing the formation needs speed changes
+    w_progress: 1.0  # without speed or progress terms the agent learned to stop everyone
     w_effort: 0.0  # with it the agent learned to save energy by slowing everyone down
     w_action_rate: 2.0  # bang-bang thrust shakes the heading loop (seen in training)
   policy: MlpPolicy
