@@ -26,15 +26,6 @@ class ReferencePolicy:
         return np.array(sim.reference_tau)
 
 
-class ZeroPolicy:
-    """No thrust, no torque (a floor for comparisons)."""
-
-    name = "zero"
-
-    def __call__(self, sim: FormationSim) -> np.ndarray:
-        return np.zeros((sim.n_envs, sim.n_vessels, 2))
-
-
 class EnvReferencePolicy:
     """The reference controller as actions for a formation env (SB3-style ``predict``).
 

@@ -232,14 +232,6 @@ class FormationSim:
         """The reference controller's (saturated) input at the current state, (B, N, 2)."""
         return self.state.ctrl[..., 0:2]
 
-    def snapshot(self) -> dict[str, np.ndarray]:
-        """A copy of the state arrays (for pickling and restoring)."""
-        return {k: np.array(v) for k, v in self.state._asdict().items()}
-
-    def restore(self, snap: dict[str, np.ndarray]) -> None:
-        for k, v in snap.items():
-            getattr(self.state, k)[...] = v
-
 
 __all__ = [
     "CTRL_FIELDS",
