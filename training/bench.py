@@ -54,11 +54,15 @@ def bench_parallel(mode: str, n_calls: int) -> float:
     return _rate(lambda k: env.step(actions[k & 63]), n_calls)
 
 
-def bench_vector(num_envs: int, n_vessels: int, n_vessel_steps: int) -> float:
+def bench_vector(num_envs: int, n_vessels: int, n_vessel_steps: int, num_threads: int = 1) -> float:
     from usv_envs import FormationVectorEnv
 
     venv = FormationVectorEnv(
-        num_envs, n_vessels=n_vessels, action_mode="residual", scenario="random"
+        num_envs,
+        n_vessels=n_vessels,
+        action_mode="residual",
+        scenario="random",
+        num_threads=num_threads,
     )
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -136,6 +140,11 @@ def run(quick: bool, ppo: bool) -> dict[str, Any]:
         result["vector_vessel_steps_per_s"][str(num_envs)] = bench_vector(
             num_envs, 3, int(600_000 * scale)
         )
+    threads = min(os.cpu_count() or 1, 2)
+    result["vector_threads"] = threads
+    result["vector_vessel_steps_per_s_threaded"] = {
+        str(b): bench_vector(b, 3, int(600_000 * scale), num_threads=threads) for b in (1024, 4096)
+    }
     for n_vessels in (3, 6, 12, 24):
         result["vector_scaling_vessel_steps_per_s"][str(n_vessels)] = bench_vector(
             64, n_vessels, int(300_000 * scale)

@@ -1,0 +1,4 @@
+- timesteps: 6002688
+  timesteps_this_call: 6002688
+  wall_time_s: 538.1
+  interrupted: false
