@@ -1,0 +1,30 @@
+"""The benchmark functions run (numbers are not asserted: tests do not time anything)."""
+
+from training import bench
+
+
+def test_bench_functions_run_and_report_positive_rates():
+    assert bench.bench_parallel("residual", 20) > 0
+    assert bench.bench_vector(4, 3, 200) > 0
+    pendulum = bench.bench_pendulum(20)
+    assert pendulum is None or pendulum > 0
+    mpe = bench.bench_mpe(20)
+    assert mpe is None or mpe > 0
+
+
+def test_bench_table_lists_every_measurement():
+    result = {
+        "parallel_env_steps_per_s": {"full": 1.0, "residual": 2.0},
+        "vector_vessel_steps_per_s": {"1": 3.0},
+        "vector_threads": 2,
+        "vector_vessel_steps_per_s_threaded": {"1024": 4.0},
+        "vector_scaling_vessel_steps_per_s": {"3": 5.0},
+        "mpe2_simple_spread_v3_steps_per_s": None,
+        "pendulum_v1_steps_per_s": 6.0,
+        "ratio_parallel_full_to_mpe2": None,
+        "ratio_parallel_full_to_pendulum": 0.5,
+        "ppo": {"env_share": 0.25, "ppo_steps_per_s": 7.0},
+    }
+    table = bench.format_table(result)
+    assert "| ParallelEnv, 3 vessels, residual mode | 2 env steps/s |" in table
+    assert "2 numba threads" in table and "25.0 %" in table and "0.50x" in table
