@@ -57,3 +57,27 @@ def test_short_soak_on_rough_seas_with_random_actions():
     assert result["non_finite_rewards"] == 0
     assert result["terminations_without_reason"] == 0
     assert sum(result["terminations"].values()) > 0  # random torque does spin vessels out
+
+
+def test_gymnasium_envs_run_in_sb3_subprocesses():
+    import gymnasium
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    def make(seed):
+        def thunk():
+            env = gymnasium.make("usv_envs:USVFormation-v0", scenario="random", max_cycles=20)
+            env.reset(seed=seed)
+            return env
+
+        return thunk
+
+    venv = SubprocVecEnv([make(0), make(1)], start_method="fork")
+    try:
+        venv.seed(5)
+        obs = venv.reset()
+        assert obs.shape == (2, venv.observation_space.shape[0])
+        for _ in range(25):  # crosses an episode end: auto-reset in the workers
+            obs, rewards, dones, infos = venv.step(np.zeros((2, 6), np.float32))
+        assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards))
+    finally:
+        venv.close()
