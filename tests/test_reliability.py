@@ -77,7 +77,7 @@ def test_gymnasium_envs_run_in_sb3_subprocesses():
         obs = venv.reset()
         assert obs.shape == (2, venv.observation_space.shape[0])
         for _ in range(25):  # crosses an episode end: auto-reset in the workers
-            obs, rewards, dones, infos = venv.step(np.zeros((2, 6), np.float32))
+            obs, rewards, _, _ = venv.step(np.zeros((2, 6), np.float32))
         assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards))
     finally:
         venv.close()
