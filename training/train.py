@@ -19,9 +19,11 @@ from training.configs_io import ConfigFileError, load_run_config, save_yaml
 
 ALGOS = ("ppo", "sac")
 MODES = ("residual", "full")
-TRAIN_SEED_OFFSET = 0
-EVAL_SEED_BASE = 50_000  # eval envs use seeds EVAL_SEED_BASE + ..., never seen in training
-TEST_SEED_BASE = 100  # `usv-envs evaluate` default seeds 101, 102, ... (held out too)
+# Seeds: training formation env b starts at seed + b; EvalCallback envs at EVAL_SEED_BASE +
+# 100 seed + b; `usv-envs evaluate` defaults to TEST_SEED_BASE + 1, + 2, ... (disjoint from
+# the training seeds for seed + n_envs <= 100).
+EVAL_SEED_BASE = 50_000
+TEST_SEED_BASE = 100
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -77,7 +79,7 @@ def make_vec_envs(run_cfg: dict[str, Any], seed: int, n_envs: int | None = None)
     env_kwargs = run_cfg["env"]
     n_envs = n_envs or run_cfg["n_envs"]
     norm = run_cfg.get("normalize", {})
-    train = SharedPolicyVecEnv(n_envs, seed=seed + TRAIN_SEED_OFFSET, **env_kwargs)
+    train = SharedPolicyVecEnv(n_envs, seed=seed, **env_kwargs)
     train = VecNormalize(VecMonitor(train), gamma=run_cfg["hyperparams"].get("gamma", 0.99), **norm)
     evaluation = SharedPolicyVecEnv(2, seed=EVAL_SEED_BASE + seed * 100, **env_kwargs)
     evaluation = VecNormalize(
