@@ -386,44 +386,30 @@ def _initialise(
             st_mu[b, i, 2] = -g.k_er * model.m33 * r
             st_filt[b, i, 0] = 0.0
             st_filt[b, i, 1] = 0.0
-        _evaluate_env(
-            b,
-            model,
-            g,
-            st_eta,
-            st_nu,
-            st_mu,
-            st_theta,
-            st_filt,
-            seg,
-            nseg,
-            offsets,
-            ctrl,
-            record,
-            no_offset,
-            False,
-        )
-        for i in range(n):
-            f0, f1 = initial_filter_states(g, ctrl[b, i])
-            st_filt[b, i, 0] = f0
-            st_filt[b, i, 1] = f1
-        _evaluate_env(
-            b,
-            model,
-            g,
-            st_eta,
-            st_nu,
-            st_mu,
-            st_theta,
-            st_filt,
-            seg,
-            nseg,
-            offsets,
-            ctrl,
-            record,
-            no_offset,
-            False,
-        )
+        # Evaluate once for r_d(0) / psi_d(0), start the filters there, evaluate again.
+        for attempt in range(2):
+            _evaluate_env(
+                b,
+                model,
+                g,
+                st_eta,
+                st_nu,
+                st_mu,
+                st_theta,
+                st_filt,
+                seg,
+                nseg,
+                offsets,
+                ctrl,
+                record,
+                no_offset,
+                False,
+            )
+            if attempt == 0:
+                for i in range(n):
+                    f0, f1 = initial_filter_states(g, ctrl[b, i])
+                    st_filt[b, i, 0] = f0
+                    st_filt[b, i, 1] = f1
         for i in range(n):
             for j in range(N_RECORD):
                 record[b, i, j] = 0.0
