@@ -1,10 +1,15 @@
 # SAC hyperparameters, keyed by action mode (see ppo.yaml for the layout).
 residual:
   n_envs: 4
-  env:
+  env:  # the same training distribution and reward as ppo.yaml [residual]
     scenario: random
     action_mode: residual
-    residual_scale: 0.5
+    residual_scale: [1.0, 0.0]
+    w_cross_track: 5.0
+    w_formation: 2.0
+    w_progress: 1.0
+    w_effort: 0.0
+    w_action_rate: 2.0
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [128, 128]
