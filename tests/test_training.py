@@ -205,3 +205,23 @@ def test_save_load_round_trip_gives_identical_deterministic_actions(tmp_path):
     a1, _ = model.predict(obs, deterministic=True)
     a2, _ = loaded.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a1, a2)
+
+
+@pytest.mark.parametrize("name", ["ppo_residual", "ppo_full"])
+def test_evaluate_runs_on_the_pretrained_checkpoints(tmp_path, name):
+    import json
+
+    proc = _cli(
+        "evaluate",
+        "--policy",
+        f"pretrained:{name}",
+        "--seeds",
+        "101",
+        "--out",
+        str(tmp_path),
+        "--no-plots",
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads((tmp_path / "results.json").read_text())["summary"]
+    assert summary["terminations"] == 0
+    assert summary["formation_error_rms"] < 10.0  # the reference controller's is about 50 m
