@@ -132,7 +132,6 @@ def _evaluate_env(
     nseg,
     offsets,
     ctrl,
-    record,
     tau_offset,
     use_offset,
 ):  # pragma: no cover - compiled
@@ -257,7 +256,6 @@ def _advance_body(
                 nseg,
                 offsets,
                 ctrl,
-                record,
                 tau_offset,
                 True,
             )
@@ -340,7 +338,6 @@ def _advance_body(
                 nseg,
                 offsets,
                 ctrl,
-                record,
                 tau_offset,
                 use_reference,
             )
@@ -401,7 +398,6 @@ def _initialise(
                 nseg,
                 offsets,
                 ctrl,
-                record,
                 no_offset,
                 False,
             )
