@@ -220,3 +220,32 @@ def test_constant_residual_thrust_does_not_spoil_path_following():
                 y_e.append(info["cross_track_error"])
         errors[thrust] = float(np.sqrt(np.mean(np.square(y_e))))
     assert errors[-0.8] < 2 * errors[0.0] + 0.05
+
+
+def test_coordination_observations_match_the_path_parameters_and_offset_paths():
+    env = formation_v0.parallel_env(scenario="random", observe_coordination=True)
+    names = env.unwrapped.observation_names
+    obs, _ = env.reset(seed=5)
+    for _ in range(100):  # into the first corner
+        obs, *_ = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    st = env.unwrapped.sim.state
+    theta = st.theta[0]
+    path = env.unwrapped.sim.paths[0]
+    lookahead = env.unwrapped.cfg.lookahead
+    for i, agent in enumerate(env.possible_agents):
+        o = dict(zip(names, obs[agent].tolist(), strict=True))
+        assert o["path_lag_to_leader"] == pytest.approx((theta[0] - theta[i]) / 50.0, abs=1e-6)
+        assert o["path_lag_to_team"] == pytest.approx((theta.mean() - theta[i]) / 50.0, abs=1e-6)
+        rate = env.unwrapped.sim.ctrl("theta_dot")[0, 0] / 8.0
+        assert o["leader_path_rate"] == pytest.approx(rate, abs=1e-6)
+        ev = path.evaluate(theta[i] + np.asarray(lookahead), st.offsets[0, i], "path")
+        for d, sf in zip(lookahead, ev["speed_factor"], strict=True):
+            assert o[f"speed_factor_{d:g}m"] == pytest.approx(sf - 1.0, abs=1e-6)
+    # The leader follows the base path: no lag, no speed factor.
+    lead = dict(zip(names, obs["usv_0"].tolist(), strict=True))
+    assert lead["path_lag_to_leader"] == 0.0
+    assert all(lead[f"speed_factor_{d:g}m"] == pytest.approx(0.0, abs=1e-9) for d in lookahead)
+    # Some follower is somewhere in a turn in this look-ahead window.
+    followers = np.stack([obs[a] for a in env.possible_agents[1:]])
+    sf_cols = [names.index(f"speed_factor_{d:g}m") for d in lookahead]
+    assert np.abs(followers[:, sf_cols]).max() > 0.05

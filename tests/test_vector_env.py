@@ -103,8 +103,10 @@ def test_seed_list_and_rng_independence():
 
 @pytest.mark.parametrize("mode", ["full", "residual"])
 @pytest.mark.parametrize("n_vessels", [1, 3])
-def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels):
+@pytest.mark.parametrize("coordination", [False, True])
+def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels, coordination):
     kwargs = {
+        "observe_coordination": coordination,
         "scenario": "random",
         "action_mode": mode,
         "n_vessels": n_vessels,

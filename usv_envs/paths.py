@@ -322,3 +322,20 @@ def curvature_preview(seg, nseg, theta, lookahead, out):  # pragma: no cover - c
         for i in range(theta.shape[1]):
             for k in range(lookahead.shape[0]):
                 out[b, i, k] = path_point(seg[b], nseg[b], theta[b, i] + lookahead[k])[3]
+
+
+@njit(cache=True)
+def speed_factor_preview(
+    seg, nseg, theta, offsets, frame, lookahead, out
+):  # pragma: no cover - compiled
+    """|dp_i/ds| - 1 of each vessel's offset path at theta + each look-ahead distance [m].
+
+    seg (B, S, 6), nseg (B,), theta (B, N), offsets (B, N, 2) -> out (B, N, L). Positive on
+    the outside of a turn: the vessel must run that much faster than its structure point.
+    """
+    for b in range(theta.shape[0]):
+        for i in range(theta.shape[1]):
+            ox, oy = offsets[b, i, 0], offsets[b, i, 1]
+            for k in range(lookahead.shape[0]):
+                s = theta[b, i] + lookahead[k]
+                out[b, i, k] = offset_path_point(seg[b], nseg[b], s, ox, oy, frame)[4] - 1.0

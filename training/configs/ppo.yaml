@@ -12,6 +12,7 @@ residual:
     w_progress: 1.0  # without speed or progress terms the agent learned to stop everyone
     w_effort: 0.0  # with it the agent learned to save energy by slowing everyone down
     w_action_rate: 2.0  # bang-bang thrust shakes the heading loop (seen in training)
+    observe_coordination: true  # path lags and speed factors: what the sync law uses
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [64, 64]

@@ -66,6 +66,7 @@ class EnvConfig:
     w_alive: float = 0.0  # bonus per step survived (full mode from scratch needs it)
     termination_penalty: float = 50.0
     observe_disturbance_estimate: bool = False
+    observe_coordination: bool = False  # path-parameter lags, leader rate, speed factors
     lookahead: tuple[float, ...] = (0.0, 25.0, 50.0, 100.0, 200.0)  # curvature preview [m]
     random_legs: tuple[int, int] = (3, 5)
     random_leg_length: tuple[float, float] = (300.0, 700.0)  # [m]
@@ -234,8 +235,9 @@ class EnvConfig:
         interval("random_speed", 0.0, 20.0)
         if not isinstance(self.observer, bool):
             fail("observer", "must be a bool")
-        if not isinstance(self.observe_disturbance_estimate, bool):
-            fail("observe_disturbance_estimate", "must be a bool")
+        for name in ("observe_disturbance_estimate", "observe_coordination"):
+            if not isinstance(getattr(self, name), bool):
+                fail(name, "must be a bool")
         try:
             lookahead = [float(x) for x in self.lookahead]
         except (TypeError, ValueError):

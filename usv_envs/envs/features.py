@@ -10,7 +10,7 @@ import numpy as np
 
 from usv_envs.envs.config import EnvConfig
 from usv_envs.formation_sim import FormationSim
-from usv_envs.paths import curvature_preview
+from usv_envs.paths import curvature_preview, speed_factor_preview
 
 # Normalisation scales (documented in the env docstring).
 POS_SCALE = 50.0  # path and formation errors [m]
@@ -62,6 +62,9 @@ def observation_names(cfg: EnvConfig) -> list[str]:
     ]
     names += [f"curvature_{d:g}m" for d in cfg.lookahead]
     names += ["formation_error_fwd", "formation_error_left"]
+    if cfg.observe_coordination:
+        names += ["path_lag_to_leader", "path_lag_to_team", "leader_path_rate"]
+        names += [f"speed_factor_{d:g}m" for d in cfg.lookahead]
     for k in range(1, cfg.n_vessels):
         names += [
             f"neighbour{k}_fwd",
@@ -97,6 +100,8 @@ class Features:
         n = cfg.n_vessels
         self._lookahead = np.asarray(cfg.lookahead, dtype=np.float64)
         self._kappa = np.empty((n_envs, n, len(cfg.lookahead)))
+        self._speed_factor = np.empty((n_envs, n, len(cfg.lookahead)))
+        self._frame = 1 if cfg.frame == "path" else 0
         # Neighbour j of agent i, in index order with i left out.
         self._nbr = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64)
         self._limits = np.array([cfg.max_thrust, cfg.max_torque])
@@ -185,6 +190,9 @@ class Features:
             self._weights,
             self._corridor,
             self.cfg.observe_disturbance_estimate,
+            self.cfg.observe_coordination,
+            st.offsets,
+            self._frame,
             self.cfg.action_mode == "residual",
             self._obs,
             self._terms,
@@ -218,6 +226,22 @@ class Features:
         parts.append(self._kappa * KAPPA_SCALE)
         fx, fy = sim.ctrl("form_x"), sim.ctrl("form_y")
         parts.append(np.stack([cos_p * fx + sin_p * fy, -sin_p * fx + cos_p * fy], -1) / POS_SCALE)
+        if cfg.observe_coordination:
+            theta = st.theta
+            lag_leader = (theta[:, :1] - theta) / POS_SCALE
+            lag_team = (theta.mean(axis=1, keepdims=True) - theta) / POS_SCALE
+            leader_rate = np.broadcast_to(sim.ctrl("theta_dot")[:, :1], theta.shape) / U_SCALE
+            parts.append(np.stack([lag_leader, lag_team, leader_rate], -1))
+            speed_factor_preview(
+                st.segments,
+                st.n_segments,
+                theta,
+                st.offsets,
+                self._frame,
+                self._lookahead,
+                self._speed_factor,
+            )
+            parts.append(self._speed_factor)
         if cfg.n_vessels > 1:
             pos = st.eta[..., :2]
             vel = np.stack([u * cos_p - v * sin_p, u * sin_p + v * cos_p], -1)

@@ -13,7 +13,7 @@ import math
 from numba import njit
 
 from usv_envs.control import C
-from usv_envs.paths import path_point
+from usv_envs.paths import offset_path_point, path_point
 
 _XE, _YE, _PSIT, _UD, _CHID = C["x_e"], C["y_e"], C["psi_t"], C["u_d"], C["chi_d"]
 _FX, _FY, _HU, _TD = C["form_x"], C["form_y"], C["tau_hat_u"], C["theta_dot"]
@@ -52,6 +52,9 @@ def compute_features(
     weights,
     corridor,
     observe_dist,
+    observe_coord,
+    offsets,
+    frame,
     residual,
     obs,
     terms,
@@ -100,6 +103,10 @@ def compute_features(
         for i in range(n):
             team += _cost(math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY]), scales[12], scales[14])
         team /= n
+        theta_mean = 0.0
+        for i in range(n):
+            theta_mean += theta[b, i]
+        theta_mean /= n
         for i in range(n):
             psi = eta[b, i, 2]
             cp = math.cos(psi)
@@ -127,6 +134,17 @@ def compute_features(
             o[k] = _clipped((cp * fx + sp * fy) / scales[0], lim)
             o[k + 1] = _clipped((-sp * fx + cp * fy) / scales[0], lim)
             k += 2
+            if observe_coord:
+                o[k] = _clipped((theta[b, 0] - theta[b, i]) / scales[0], lim)
+                o[k + 1] = _clipped((theta_mean - theta[b, i]) / scales[0], lim)
+                o[k + 2] = _clipped(ctrl[b, 0, _TD] / scales[3], lim)
+                k += 3
+                ox, oy = offsets[b, i, 0], offsets[b, i, 1]
+                for m in range(lookahead.shape[0]):
+                    s = theta[b, i] + lookahead[m]
+                    sf = offset_path_point(seg[b], nseg[b], s, ox, oy, frame)[4]
+                    o[k] = _clipped(sf - 1.0, lim)
+                    k += 1
             vx_i = u * cp - v * sp
             vy_i = u * sp + v * cp
             for j in range(n):

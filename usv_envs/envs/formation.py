@@ -60,6 +60,11 @@ class FormationParallelEnv(ParallelEnv):
     | surge, sway, yaw_rate | u, v, r | / 8 m/s, 2 m/s, 0.5 rad/s |
     | curvature_{d}m | curvature at theta + d, each d in ``lookahead`` | x 200 m |
     | formation_error_fwd/left | offset from the leader's structure point | / 50 m |
+    | path_lag_to_leader, path_lag_to_team | theta_0 - theta_i, mean(theta) - theta_i (if
+      ``observe_coordination``) | / 50 m |
+    | leader_path_rate | theta_dot_0 (if ``observe_coordination``) | / 8 m/s |
+    | speed_factor_{d}m | abs(dp_i/ds) - 1 of the own offset path at theta + d (if
+      ``observe_coordination``): how much faster than the structure point to run | - |
     | neighbour{k}_fwd/left | other vessel k (index order), relative position | / 200 m |
     | neighbour{k}_vfwd/vleft | its relative velocity | / 5 m/s |
     | last_thrust, last_torque | the previous action | - |
@@ -115,7 +120,8 @@ class FormationParallelEnv(ParallelEnv):
     ``action_mode`` (full | residual), ``residual_scale`` (0.2, or a (thrust, torque) pair),
     ``max_thrust`` (7000 N), ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``,
     ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
-    ``termination_penalty``, ``observe_disturbance_estimate``, ``lookahead``, ``random_*``
+    ``termination_penalty``, ``observe_disturbance_estimate``, ``observe_coordination``,
+    ``lookahead``, ``random_*``
     ranges, ``render_mode`` (human | rgb_array), ``backend`` (numba | numpy reference).
     See ``usv_envs.envs.config.EnvConfig``.
 
