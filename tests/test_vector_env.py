@@ -143,3 +143,23 @@ def test_threaded_kernel_agrees_with_the_serial_one():
         o2, r2, *_ = threaded.step(a)
     np.testing.assert_array_equal(o1, o2)
     np.testing.assert_array_equal(r1, r2)
+
+
+@pytest.mark.parametrize("calls", [[1] * 120, [5] * 24, [7, 50, 3, 60], [120]])
+def test_sea_noise_stream_does_not_depend_on_how_steps_are_grouped(calls):
+    """Noise is drawn in chunks; any grouping of physics steps into calls (including one
+    longer than a chunk) consumes the same stream and gives the same trajectory."""
+    from usv_envs.formation_sim import FormationSim, SimConfig
+    from usv_envs.scenarios import paper_initial_state
+
+    def run(groups):
+        sim = FormationSim(SimConfig(), n_envs=2)
+        rngs = [np.random.default_rng(4), np.random.default_rng(5)]
+        eta0, nu0 = paper_initial_state(3)
+        sim.reset(rngs, np.stack([eta0, eta0]), np.stack([nu0, nu0]))
+        for n in groups:
+            sim.step(None, True, n, rngs)
+        return sim.state.eta.copy()
+
+    assert sum(calls) == 120
+    np.testing.assert_array_equal(run(calls), run([1] * 120))

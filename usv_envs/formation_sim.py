@@ -20,6 +20,10 @@ from usv_envs.sea import SeaParams, initial_sea_state, sea_params
 from usv_envs.simulator import RECORD_FIELDS, SeaKernelParams, SimState, advance, initialise
 
 PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (29) [m]
+# Sea noise is drawn per env in chunks of about this many bytes: one generator call then
+# serves several env steps (a call costs microseconds, which dominated the batched step).
+NOISE_CHUNK_BYTES = 16384
+NORMALS_PER_VESSEL_STEP = 12  # 2 half steps x 3 DOF x 2 wave-filter inputs
 
 
 def default_offsets(n_vessels: int, spacing: float = 100.0) -> tuple[tuple[float, float], ...]:
@@ -117,6 +121,15 @@ class FormationSim:
         self._active = np.ones(self.n_envs, dtype=np.bool_)
         self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
         self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, 2, 3, 2))
+        self._no_noise_pos = np.zeros(self.n_envs, dtype=np.int64)
+        # Per-env noise stream: rows [pos, end) of the buffer are drawn and not yet used. The
+        # stream is a fixed sequence of chunk-row draws from the env's generator, consumed
+        # in order whatever the step sizes, and restarted at every reset.
+        row_bytes = 8 * NORMALS_PER_VESSEL_STEP * self.n_vessels
+        self.noise_chunk = max(1, NOISE_CHUNK_BYTES // row_bytes)
+        self._noise = np.zeros((self.n_envs, self.noise_chunk, self.n_vessels, 2, 3, 2))
+        self._noise_pos = np.zeros(self.n_envs, dtype=np.int64)
+        self._noise_end = np.zeros(self.n_envs, dtype=np.int64)
         self.paths: list[Path] = [config.path] * self.n_envs
         for b in range(self.n_envs):
             self.set_path(b, config.path, config.offsets)
@@ -166,6 +179,8 @@ class FormationSim:
             else:
                 st.theta[b] = np.asarray(theta0, dtype=np.float64)[k]
             st.sea[b] = initial_sea_state(self.config.sea, rngs[k], (self.n_vessels,))
+            self._noise_pos[b] = 0
+            self._noise_end[b] = 0
         initialise(st, self.config.model, self.config.gains, np.asarray(envs, dtype=np.int64))
 
     # ------------------------------------------------------------------ stepping
@@ -187,12 +202,16 @@ class FormationSim:
         offset = self._zero_offset if tau_offset is None else tau_offset
         active = self._active if active is None else active
         if self._sea.enabled:
-            noise = np.empty((self.n_envs, n_steps, self.n_vessels, 2, 3, 2))
-            for b in range(self.n_envs):
-                if active[b]:
-                    noise[b] = rngs[b].standard_normal((n_steps, self.n_vessels, 2, 3, 2))
+            if self.n_envs == 1:
+                if active[0] and self._noise_end[0] - self._noise_pos[0] < n_steps:
+                    self._refill_noise(0, n_steps, rngs[0])
+            else:
+                short = (self._noise_end - self._noise_pos < n_steps) & active
+                for b in np.flatnonzero(short):
+                    self._refill_noise(int(b), n_steps, rngs[b])
+            noise, noise_pos = self._noise, self._noise_pos
         else:
-            noise = self._no_noise
+            noise, noise_pos = self._no_noise, self._no_noise_pos
         parallel = self.num_threads > 1 and self.n_envs > 1
         if parallel:
             import numba
@@ -209,9 +228,27 @@ class FormationSim:
             offset,
             bool(use_reference),
             noise,
+            noise_pos,
             active,
             parallel,
         )
+
+    def _refill_noise(self, b: int, n_steps: int, rng: np.random.Generator) -> None:
+        """Keep env b's unused rows and append whole chunks until n_steps rows are ready."""
+        pos, end = int(self._noise_pos[b]), int(self._noise_end[b])
+        left = end - pos
+        chunks = -(-(n_steps - left) // self.noise_chunk)
+        new_end = left + chunks * self.noise_chunk
+        if new_end > self._noise.shape[1]:  # a step longer than the buffer: grow it
+            grown = np.zeros((self.n_envs, new_end, *self._noise.shape[2:]))
+            grown[:, : self._noise.shape[1]] = self._noise
+            self._noise = grown
+        buf = self._noise[b]
+        buf[:left] = buf[pos:end]
+        # One call draws the same numbers as `chunks` calls of one chunk each.
+        buf[left:new_end] = rng.standard_normal((new_end - left, *buf.shape[1:]))
+        self._noise_pos[b] = 0
+        self._noise_end[b] = new_end
 
     # ------------------------------------------------------------------ read-outs
     def ctrl(self, name: str) -> np.ndarray:

@@ -34,6 +34,18 @@ def path_parameter_rate(
 
 
 @njit(cache=True, inline="always")
+def path_parameter_rate_body(
+    u: float, v: float, cos_rel: float, sin_rel: float, x_e: float, k_x: float, sf: float
+) -> float:
+    """theta_dot of eq. (6) from body velocities [m/s] and cos/sin(psi - chi_d).
+
+    U cos(chi_e) = U cos(psi - chi_d + beta) = u cos(psi - chi_d) - v sin(psi - chi_d), so
+    neither the sideslip angle nor a wrap is needed (the RK4 stages use this form).
+    """
+    return (u * cos_rel - v * sin_rel + k_x * x_e) / sf
+
+
+@njit(cache=True, inline="always")
 def los_heading(chi_d: float, y_e: float, beta: float, delta: float) -> float:
     """Desired heading psi_d of eq. (7) (C6: look-ahead Delta) [rad], wrapped."""
     return wrap(chi_d + math.atan(-y_e / delta) - beta)

@@ -25,18 +25,27 @@ SEGMENT_FIELDS = 6
 @njit(cache=True, inline="always")
 def wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi)."""
+    if -math.pi <= a < math.pi:  # the common case: no fmod (it is slow and rounds)
+        return a
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
-def path_point(seg: np.ndarray, nseg: int, s: float) -> tuple[float, float, float, float]:
-    """Position [m], tangent heading [rad] and signed curvature [1/m] at arc length s [m]."""
+@njit(cache=True, inline="always")
+def segment_index(seg: np.ndarray, nseg: int, s: float) -> int:
+    """Index of the segment that holds arc length s [m] (first/last beyond the ends)."""
     j = 0
     for k in range(1, nseg):
         if s >= seg[k, S0]:
             j = k
         else:
             break
+    return j
+
+
+@njit(cache=True)
+def path_point(seg: np.ndarray, nseg: int, s: float) -> tuple[float, float, float, float]:
+    """Position [m], tangent heading [rad] and signed curvature [1/m] at arc length s [m]."""
+    j = segment_index(seg, nseg, s)
     ds = s - seg[j, S0]
     chi0 = seg[j, CHI0]
     kappa = seg[j, KAPPA]
@@ -68,6 +77,52 @@ def offset_path_point(
     along = 1.0 - oy * kappa  # tangent component of dp_i/ds
     lateral = ox * kappa  # normal component of dp_i/ds
     return px, py, chi + math.atan2(lateral, along), kappa, math.hypot(along, lateral)
+
+
+@njit(cache=True, inline="always")
+def offset_path_tangent(
+    seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
+) -> tuple[float, float, float, float, float]:
+    """(x, y [m], cos chi, sin chi, abs(dp/ds)) of the offset path at s: the point and unit
+    tangent of :func:`offset_path_point` without the tangent angle, so no atan2. The RK4
+    stages need only these; the numbers are those of offset_path_point up to rounding.
+    """
+    j = segment_index(seg, nseg, s)
+    ds = s - seg[j, S0]
+    chi0 = seg[j, CHI0]
+    kappa = seg[j, KAPPA]
+    if kappa == 0.0:
+        c = math.cos(chi0)
+        sn = math.sin(chi0)
+        x = seg[j, X0] + ds * c
+        y = seg[j, Y0] + ds * sn
+    else:
+        chi = chi0 + kappa * ds
+        c = math.cos(chi)
+        sn = math.sin(chi)
+        x = seg[j, X0] + (sn - math.sin(chi0)) / kappa
+        y = seg[j, Y0] - (c - math.cos(chi0)) / kappa
+    if frame == 0:
+        return x + ox, y + oy, c, sn, 1.0
+    along = 1.0 - oy * kappa
+    lateral = ox * kappa
+    sf = math.hypot(along, lateral)
+    ca, sa = (along / sf, lateral / sf) if sf > 0.0 else (1.0, 0.0)  # atan2(0, 0) = 0
+    px = x + ox * c - oy * sn
+    py = y + ox * sn + oy * c
+    return px, py, c * ca - sn * sa, sn * ca + c * sa, sf
+
+
+@njit(cache=True, inline="always")
+def offset_point(
+    x: float, y: float, chi: float, ox: float, oy: float, frame: int
+) -> tuple[float, float]:
+    """A base-path point (x, y [m], tangent chi [rad]) shifted by the offset (ox, oy) [m]."""
+    if frame == 0:
+        return x + ox, y + oy
+    c = math.cos(chi)
+    sn = math.sin(chi)
+    return x + ox * c - oy * sn, y + ox * sn + oy * c
 
 
 @njit(cache=True)

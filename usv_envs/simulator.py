@@ -25,11 +25,11 @@ import numpy as np
 from numba import njit, prange
 
 from usv_envs.control import N_CTRL, C, initial_filter_states, reference_control
-from usv_envs.dynamics import body_acceleration, kinematics
-from usv_envs.guidance import frenet_errors, path_parameter_rate
+from usv_envs.dynamics import body_acceleration
+from usv_envs.guidance import path_parameter_rate_body
 from usv_envs.observer import lumped_disturbance, observer_estimate, observer_rate
 from usv_envs.params import ControllerParams, VesselParams
-from usv_envs.paths import offset_path_point, wrap
+from usv_envs.paths import offset_path_point, offset_path_tangent, offset_point, path_point
 from usv_envs.sea import sea_advance
 
 # Per-physics-step records (written at the start of each step).
@@ -144,6 +144,8 @@ def _evaluate_env(
     frame = g.offset_frame
     theta_0 = st_theta[b, 0]
     theta_dot_0 = 0.0
+    # The leader's base-path point: every structure point P_d(theta_0) + L_i is an offset of it.
+    bx, by, bchi, _ = path_point(seg[b], nseg[b], theta_0)
     for i in range(n):
         ox, oy = offsets[b, i, 0], offsets[b, i, 1]
         x_d, y_d, chi_d, kappa, sf = offset_path_point(
@@ -176,7 +178,7 @@ def _evaluate_env(
         if i == 0:
             theta_dot_0 = ctrl[b, 0, THETA_DOT]
         # Formation error against the leader's virtual-structure point P_d(theta_0) + L_i.
-        px, py, _, _, _ = offset_path_point(seg[b], nseg[b], theta_0, ox, oy, frame)
+        px, py = offset_point(bx, by, bchi, ox, oy, frame)
         ctrl[b, i, FORM_X] = st_eta[b, i, 0] - px
         ctrl[b, i, FORM_Y] = st_eta[b, i, 1] - py
 
@@ -185,26 +187,28 @@ def _evaluate_env(
 def _derivative(
     plant, model, g, seg, nseg, ox, oy, frame, y, tau_u, tau_r, te_u, te_v, te_r, dy
 ):  # pragma: no cover - compiled
-    """Time derivative of the integrated vessel states y (length N_DYN) into dy."""
+    """Time derivative of the integrated vessel states y (length N_DYN) into dy.
+
+    Called four times per vessel and physics step, so it avoids every angle it does not
+    need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
+    """
     psi, u, v, r = y[2], y[3], y[4], y[5]
-    dx, dyy, dpsi = kinematics(psi, u, v, r)
+    cp = math.cos(psi)
+    sp = math.sin(psi)
     du, dv, dr = body_acceleration(plant, u, v, r, tau_u, tau_r, te_u, te_v, te_r)
     m0, m1, m2 = observer_rate(model, g, y[6], y[7], y[8], u, v, r, tau_u, tau_r)
-    x_d, y_d, chi_d, _, sf = offset_path_point(seg, nseg, y[9], ox, oy, frame)
-    x_e, _ = frenet_errors(y[0], y[1], x_d, y_d, chi_d)
-    speed = math.sqrt(u * u + v * v)
-    beta = math.atan2(v, u) if speed > 1e-9 else 0.0
-    chi_e = wrap(psi + beta - chi_d)
-    dy[0] = dx
-    dy[1] = dyy
-    dy[2] = dpsi
+    x_d, y_d, cd, sd, sf = offset_path_tangent(seg, nseg, y[9], ox, oy, frame)
+    x_e = cd * (y[0] - x_d) + sd * (y[1] - y_d)  # eq. (4)
+    dy[0] = u * cp - v * sp  # eq. (1)
+    dy[1] = u * sp + v * cp
+    dy[2] = r
     dy[3] = du
     dy[4] = dv
     dy[5] = dr
     dy[6] = m0
     dy[7] = m1
     dy[8] = m2
-    dy[9] = path_parameter_rate(speed, chi_e, x_e, g.k_x, sf)
+    dy[9] = path_parameter_rate_body(u, v, cp * cd + sp * sd, sp * cd - cp * sd, x_e, g.k_x, sf)
 
 
 def _advance_body(
@@ -217,6 +221,7 @@ def _advance_body(
     use_reference,
     tau_offset,
     noise,
+    noise_pos,
     st_eta,
     st_nu,
     st_mu,
@@ -271,7 +276,7 @@ def _advance_body(
                 tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
                 st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
                 # Sea at t, t + dt/2, t + dt.
-                _sea_samples(sea_p, st_sea[b, i], noise, b, step, i, te)
+                _sea_samples(sea_p, st_sea[b, i], noise, b, noise_pos[b] + step, i, te)
                 y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
                 y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
@@ -341,6 +346,8 @@ def _advance_body(
                 tau_offset,
                 use_reference,
             )
+        if sea_p.enabled:
+            noise_pos[b] += n_steps
 
 
 _advance = njit(cache=True)(_advance_body)
@@ -348,8 +355,9 @@ _advance_parallel = njit(cache=True, parallel=True)(_advance_body)
 
 
 @njit(cache=True, inline="always")
-def _sea_samples(sea_p, x, noise, b, step, i, te):  # pragma: no cover - compiled
-    """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance x by dt."""
+def _sea_samples(sea_p, x, noise, b, row, i, te):  # pragma: no cover - compiled
+    """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance x by dt with the
+    unit normals of noise row ``row`` of env b."""
     if not sea_p.enabled:
         return
     for j in range(3):
@@ -362,8 +370,8 @@ def _sea_samples(sea_p, x, noise, b, step, i, te):  # pragma: no cover - compile
                 sea_p.phi,
                 sea_p.chol,
                 sea_p.sqrt_q[j],
-                noise[b, step, i, half, j, 0],
-                noise[b, step, i, half, j, 1],
+                noise[b, row, i, half, j, 0],
+                noise[b, row, i, half, j, 1],
             )
             te[half + 1, j] = sea_p.force_gain[j] * x[j, 1] + sea_p.force_bias[j]
 
@@ -445,6 +453,7 @@ def advance(
     tau_offset: np.ndarray,
     use_reference: bool,
     noise: np.ndarray,
+    noise_pos: np.ndarray,
     active: np.ndarray,
     parallel: bool = False,
 ) -> None:
@@ -453,7 +462,10 @@ def advance(
     Args:
         tau_offset: (B, N, 2) input added to the reference (or applied alone) [N, N m].
         use_reference: add the reference controller's output to ``tau_offset``.
-        noise: (B, n_steps, N, 2, 3, 2) unit normals for the sea (ignored when calm).
+        noise: (B, rows, N, 2, 3, 2) unit normals for the sea (ignored when calm); env b
+            reads rows noise_pos[b] .. noise_pos[b] + n_steps - 1.
+        noise_pos: (B,) int64 first unread row per env; advanced by n_steps for active envs
+            when the sea is enabled.
         active: (B,) bool, envs to step.
         parallel: step envs on numba's threads (``numba.set_num_threads`` sets how many).
     """
@@ -468,6 +480,7 @@ def advance(
         use_reference,
         tau_offset,
         noise,
+        noise_pos,
         state.eta,
         state.nu,
         state.mu,
