@@ -17,7 +17,14 @@ from usv_envs.control import CTRL_FIELDS, C
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
 from usv_envs.paths import Path, paper_path
 from usv_envs.sea import SeaParams, initial_sea_state, sea_params
-from usv_envs.simulator import RECORD_FIELDS, SeaKernelParams, SimState, advance, initialise
+from usv_envs.simulator import (
+    RECORD_FIELDS,
+    SeaKernelParams,
+    SimState,
+    advance,
+    initialise,
+    pack_params,
+)
 
 PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (29) [m]
 # Sea noise is drawn per env in chunks of about this many bytes: one generator call then
@@ -118,6 +125,7 @@ class FormationSim:
         cap = max(config.path.n_segments, max_segments or 0)
         self.state = SimState.empty(self.n_envs, self.n_vessels, cap)
         self._sea = config.sea_kernel() if disturbance is None else disturbance
+        self._params = pack_params(config.plant, config.model, config.gains, self._sea)
         self._active = np.ones(self.n_envs, dtype=np.bool_)
         self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
         self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, 2, 3, 2))
@@ -221,10 +229,7 @@ class FormationSim:
             self.state,
             n_steps,
             cfg.dt,
-            cfg.plant,
-            cfg.model,
-            cfg.gains,
-            self._sea,
+            self._params,
             offset,
             bool(use_reference),
             noise,

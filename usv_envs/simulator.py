@@ -62,6 +62,67 @@ class SeaKernelParams(NamedTuple):
     force_bias: np.ndarray  # (3,) scale * m_jj * b_j [N, N, N m]
 
 
+N_VESSEL_PARAMS = len(VesselParams._fields)
+N_GAINS = len(ControllerParams._fields)
+N_SEA_PARAMS = 1 + 4 + 4 + 3 + 3 + 3  # enabled, phi, chol, sqrt_q, force_gain, force_bias
+
+
+def pack_params(
+    plant: VesselParams, model: VesselParams, gains: ControllerParams, sea: SeaKernelParams
+) -> np.ndarray:
+    """Every constant of a kernel call in one float64 array: [plant, model, gains, sea].
+
+    numba's dispatcher types a NamedTuple argument field by field (about 1 us each call for
+    these records); one array argument costs a few tens of ns. The kernel rebuilds the
+    records with :func:`_unpack_params`.
+    """
+    return np.concatenate(
+        [
+            np.asarray(plant, dtype=np.float64),
+            np.asarray(model, dtype=np.float64),
+            np.asarray(gains, dtype=np.float64),
+            [1.0 if sea.enabled else 0.0],
+            np.asarray(sea.phi, dtype=np.float64).ravel(),
+            np.asarray(sea.chol, dtype=np.float64).ravel(),
+            sea.sqrt_q,
+            sea.force_gain,
+            sea.force_bias,
+        ]
+    )
+
+
+@njit(cache=True, inline="always")
+def _vessel_params(a, o):  # pragma: no cover - compiled
+    return VesselParams(
+        a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6], a[o + 7], a[o + 8],
+        a[o + 9],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _unpack_params(a):  # pragma: no cover - compiled
+    """(plant, model, gains, sea) records from a :func:`pack_params` array."""
+    plant = _vessel_params(a, 0)
+    model = _vessel_params(a, N_VESSEL_PARAMS)
+    o = 2 * N_VESSEL_PARAMS
+    gains = ControllerParams(
+        a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6], a[o + 7], a[o + 8],
+        a[o + 9], a[o + 10], a[o + 11], a[o + 12], a[o + 13], a[o + 14], a[o + 15], a[o + 16],
+        a[o + 17] != 0.0, int(a[o + 18]), int(a[o + 19]), int(a[o + 20]),
+    )  # fmt: skip
+    o += N_GAINS
+    phi = np.empty((2, 2))
+    chol = np.empty((2, 2))
+    for k in range(4):
+        phi[k // 2, k % 2] = a[o + 1 + k]
+        chol[k // 2, k % 2] = a[o + 5 + k]
+    sqrt_q = a[o + 9 : o + 12].copy()
+    force_gain = a[o + 12 : o + 15].copy()
+    force_bias = a[o + 15 : o + 18].copy()
+    sea = SeaKernelParams(a[o] != 0.0, phi, chol, sqrt_q, force_gain, force_bias)
+    return plant, model, gains, sea
+
+
 class SimState(NamedTuple):
     """All mutable arrays of a batch of formation simulations (B envs x N vessels)."""
 
@@ -214,10 +275,7 @@ def _derivative(
 def _advance_body(
     n_steps,
     dt,
-    plant,
-    model,
-    g,
-    sea_p,
+    params,
     use_reference,
     tau_offset,
     noise,
@@ -237,6 +295,7 @@ def _advance_body(
     record,
     active,
 ):  # pragma: no cover - compiled
+    plant, model, g, sea_p = _unpack_params(params)
     n_envs, n = st_eta.shape[0], st_eta.shape[1]
     frame = g.offset_frame
     for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
@@ -446,10 +505,7 @@ def advance(
     state: SimState,
     n_steps: int,
     dt: float,
-    plant: VesselParams,
-    model: VesselParams,
-    gains: ControllerParams,
-    sea: SeaKernelParams,
+    params: np.ndarray,
     tau_offset: np.ndarray,
     use_reference: bool,
     noise: np.ndarray,
@@ -460,6 +516,7 @@ def advance(
     """Advance every active env of ``state`` by ``n_steps`` physics steps, in place.
 
     Args:
+        params: plant, model, gains and sea parameters packed by :func:`pack_params`.
         tau_offset: (B, N, 2) input added to the reference (or applied alone) [N, N m].
         use_reference: add the reference controller's output to ``tau_offset``.
         noise: (B, rows, N, 2, 3, 2) unit normals for the sea (ignored when calm); env b
@@ -473,10 +530,7 @@ def advance(
     kernel(
         n_steps,
         dt,
-        plant,
-        model,
-        gains,
-        sea,
+        params,
         use_reference,
         tau_offset,
         noise,
