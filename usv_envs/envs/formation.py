@@ -10,11 +10,13 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from usv_envs.control import C
+from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
+from usv_envs.envs.info import INFO_RECORD_SLICES, INFO_SCALARS, gather_info
 from usv_envs.envs.scenario import initial_state, max_random_segments, random_path, sim_config
 from usv_envs.formation_sim import FormationSim
+from usv_envs.simulator import N_RECORD
 
 TRAIL_LENGTH = 4000  # rendered trail, in env steps
 
@@ -167,6 +169,17 @@ class FormationParallelEnv(ParallelEnv):
         self._obs = np.zeros((1, n, self.features.obs_dim), np.float32)
         self._energy_prev = np.zeros((1, n))
         self._cycle = 0
+        self._steps_per_action = cfg.steps_per_action
+        self._inv_period = 1.0 / cfg.agent_period
+        self._tau = np.zeros((1, n, 2))  # applied offset of the step [N, N m]
+        self._change = np.zeros((1, n, 2))  # action - previous action
+        self._energy_rate = np.zeros((1, n))
+        self._rngs: list[np.random.Generator] = []
+        self._agent_set = frozenset(self.possible_agents)
+        self._action_shape = (n, 2)
+        self._info_keys = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
+        self._info_buf = np.zeros((1, n, len(self._info_keys)))
+        self._no_terms = np.zeros((1, n, len(REWARD_TERMS) + 1))
         self._trail: list[np.ndarray] = []
         self._renderer = None
         self.np_random: np.random.Generator | None = None
@@ -186,6 +199,7 @@ class FormationParallelEnv(ParallelEnv):
         if seed is not None or self.np_random is None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
         rng = self.np_random
+        self._rngs = [rng]
         cfg = self.cfg
         if cfg.scenario == "random":
             self.sim.set_path(0, random_path(cfg, rng))
@@ -205,22 +219,15 @@ class FormationParallelEnv(ParallelEnv):
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise RuntimeError("step() called on a finished episode: call reset() first")
-        action = self._validate(actions)
-        cfg = self.cfg
-        self.sim.step(
-            (action * self._action_scale)[None],
-            self._residual,
-            cfg.steps_per_action,
-            [self.np_random],
-        )
+        action = self._validate(actions)[None]
+        record_actions(action, self._action_scale, self._last_action, self._tau, self._change)
+        self.sim.step(self._tau, self._residual, self._steps_per_action, self._rngs)
         self._cycle += 1
-        action_change = action[None] - self._last_action
-        self._last_action[0] = action
-        energy = self.sim.state.energy
-        energy_rate = (energy - self._energy_prev) / cfg.agent_period
-        self._energy_prev[:] = energy
+        energy_rate_since(
+            self.sim.state.energy, self._energy_prev, self._inv_period, self._energy_rate
+        )
         self._obs, terms, terminated_b, reason_b, vessel_b = self.features.compute(
-            self.sim, self._last_action, energy_rate, action_change
+            self.sim, self._last_action, self._energy_rate, self._change
         )
         terminated = bool(terminated_b[0])
         truncated = (not terminated) and self._cycle >= self.max_cycles
@@ -263,12 +270,12 @@ class FormationParallelEnv(ParallelEnv):
     # ------------------------------------------------------------------ helpers
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
         """(N, 2) clipped actions; raises ValueError (and changes nothing) on bad input."""
-        if not isinstance(actions, Mapping):
+        if type(actions) is not dict and not isinstance(actions, Mapping):
             raise ValueError(
                 f"actions must be a dict mapping each agent to an array of shape (2,), "
                 f"got {type(actions).__name__}"
             )
-        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
+        if actions.keys() != self._agent_set:  # agents leave together: live = possible
             missing = [a for a in self.agents if a not in actions]
             unknown = [a for a in actions if a not in self.agents]
             raise ValueError(
@@ -279,9 +286,9 @@ class FormationParallelEnv(ParallelEnv):
             out = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
         except (TypeError, ValueError):
             out = None
-        if out is None or out.shape != (len(self.possible_agents), 2) or not np.isfinite(out).all():
+        if out is None or out.shape != self._action_shape or not finite_then_clip(out, 1.0):
             self._explain_bad_action(actions)
-        return np.clip(out, -1.0, 1.0)
+        return out
 
     def _explain_bad_action(self, actions: Mapping[str, Any]) -> None:
         for agent in self.possible_agents:
@@ -301,41 +308,27 @@ class FormationParallelEnv(ParallelEnv):
         return {a: self._obs[0, i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self, terms: np.ndarray | None, reason: str, by: int) -> dict[str, dict]:
-        sim = self.sim
-        st = sim.state
-        rec = st.record[0].copy()  # rows below are views of this copy
-        ref = st.ctrl[0, :, 0:2].copy()
-        ctrl = st.ctrl[0]
-        x_e = ctrl[:, C["x_e"]].tolist()
-        y_e = ctrl[:, C["y_e"]].tolist()
-        psi_t = ctrl[:, C["psi_t"]].tolist()
-        form = np.hypot(ctrl[:, C["form_x"]], ctrl[:, C["form_y"]]).tolist()
-        speed = np.hypot(st.nu[0, :, 0], st.nu[0, :, 1]).tolist()
-        energy = st.energy[0].tolist()
-        rewards = None if terms is None else terms[0].tolist()
-        t = float(st.time[0])
+        st = self.sim.state
+        n_terms = 0 if terms is None else len(REWARD_TERMS)
+        gather_info(
+            st.time, st.ctrl, st.nu, st.energy, self._no_terms if terms is None else terms,
+            n_terms, self._info_buf,
+        )  # fmt: skip
+        rows = self._info_buf[0].tolist()
+        # At reset there are no reward entries: the shorter key tuple ends the zip early.
+        keys = self._info_keys if n_terms else INFO_SCALARS
+        # One copy of the record and reference input; the per-agent arrays are views of it.
+        vectors = np.concatenate([st.record[0], st.ctrl[0, :, 0:2]], axis=1)
         by_name = self.possible_agents[by] if by >= 0 else ""
         infos = {}
         for i, agent in enumerate(self.possible_agents):
-            info = {
-                "time": t,
-                "cross_track_error": y_e[i],
-                "along_track_error": x_e[i],
-                "formation_error": form[i],
-                "heading_error": psi_t[i],
-                "speed": speed[i],
-                "tau": rec[i, 0:2],
-                "tau_reference": ref[i],
-                "disturbance": rec[i, 2:5],
-                "disturbance_estimate": rec[i, 5:8],
-                "external_disturbance": rec[i, 8:11],
-                "control_energy": energy[i],
-                "termination_reason": reason,
-                "terminated_by": by_name,
-            }
-            if rewards is not None:
-                for k, name in enumerate(REWARD_TERMS):
-                    info[f"reward_{name}"] = rewards[i][k]
+            info = dict(zip(keys, rows[i], strict=False))
+            row = vectors[i]
+            for key, lo, hi in INFO_RECORD_SLICES:
+                info[key] = row[lo:hi]
+            info["tau_reference"] = row[N_RECORD : N_RECORD + 2]
+            info["termination_reason"] = reason
+            info["terminated_by"] = by_name
             infos[agent] = info
         return infos
 

@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
+from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
 from usv_envs.envs.scenario import initial_state, max_random_segments, random_path, sim_config
@@ -69,6 +70,11 @@ class FormationVectorEnv:
         self._cycles = np.zeros(b, dtype=np.int64)
         self._obs = np.zeros((b, n, self.obs_dim), np.float32)
         self._rngs: list[np.random.Generator | None] = [None] * b
+        self._steps_per_action = cfg.steps_per_action
+        self._inv_period = 1.0 / cfg.agent_period
+        self._tau = np.zeros((b, n, 2))  # applied offsets of the step [N, N m]
+        self._change = np.zeros((b, n, 2))  # actions - previous actions
+        self._energy_rate = np.zeros((b, n))
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -95,16 +101,14 @@ class FormationVectorEnv:
         if self._rngs[0] is None:
             raise RuntimeError("call reset() before step()")
         action = self._validate(actions)
-        cfg = self.cfg
-        self.sim.step(action * self._action_scale, self._residual, cfg.steps_per_action, self._rngs)
+        record_actions(action, self._action_scale, self._last_action, self._tau, self._change)
+        self.sim.step(self._tau, self._residual, self._steps_per_action, self._rngs)
         self._cycles += 1
-        action_change = action - self._last_action
-        self._last_action[:] = action
-        energy = self.sim.state.energy
-        energy_rate = (energy - self._energy_prev) / cfg.agent_period
-        self._energy_prev[:] = energy
+        energy_rate_since(
+            self.sim.state.energy, self._energy_prev, self._inv_period, self._energy_rate
+        )
         obs, terms, terminated, reason, vessel = self.features.compute(
-            self.sim, self._last_action, energy_rate, action_change
+            self.sim, self._last_action, self._energy_rate, self._change
         )
         rewards = terms[..., -1].copy()
         truncated = ~terminated & (self._cycles >= self.max_cycles)
@@ -142,17 +146,17 @@ class FormationVectorEnv:
     def _validate(self, actions: Any) -> np.ndarray:
         expected = (self.num_envs, self.n_vessels, 2)
         try:
-            a = np.asarray(actions, dtype=np.float64)
+            a = np.array(actions, dtype=np.float64)  # a copy: the caller's array is not clipped
         except (TypeError, ValueError) as exc:
             raise ValueError(f"actions must be numeric with shape {expected}: {exc}") from None
         if a.shape != expected:
             raise ValueError(f"actions must have shape {expected}, got {a.shape}")
-        bad = ~np.isfinite(a).all(axis=-1)
-        if bad.any():
+        if not finite_then_clip(a, 1.0):
+            bad = ~np.isfinite(a).all(axis=-1)
             env, vessel = np.argwhere(bad)[0]
             got = a[env, vessel].tolist()
             raise ValueError(f"actions must be finite: env {env}, agent usv_{vessel} got {got}")
-        return np.clip(a, -1.0, 1.0)
+        return a
 
     def _infos(self, terms: dict | None, reason: np.ndarray, vessel: np.ndarray | None = None):
         sim = self.sim
