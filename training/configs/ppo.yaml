@@ -6,7 +6,7 @@ residual:
   env:
     scenario: random
     action_mode: residual
-    residual_scale: [1.0, 0.0]  # thrust only: the formation is an along-track problem
+    residual_scale: [2.0, 0.0]  # thrust only (formation is along-track); 2x: can override the surge law
     w_cross_track: 5.0  # do not trade the reference's path accuracy for formation
     w_formation: 2.0
     w_progress: 1.0  # without speed or progress terms the agent learned to stop everyone

@@ -12,8 +12,10 @@ from gymnasium.utils import seeding
 from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
+from usv_envs.envs.info import INFO_RECORD_SLICES, INFO_SCALARS, gather_info
 from usv_envs.envs.scenario import initial_state, max_random_segments, random_path, sim_config
 from usv_envs.formation_sim import FormationSim
+from usv_envs.simulator import N_RECORD
 
 
 class FormationVectorEnv:
@@ -75,6 +77,9 @@ class FormationVectorEnv:
         self._tau = np.zeros((b, n, 2))  # applied offsets of the step [N, N m]
         self._change = np.zeros((b, n, 2))  # actions - previous actions
         self._energy_rate = np.zeros((b, n))
+        self._info_keys = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
+        self._info_buf = np.zeros((b, n, len(self._info_keys)))
+        self._no_terms = np.zeros((b, n, len(REWARD_TERMS) + 1))
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -117,7 +122,8 @@ class FormationVectorEnv:
         infos["_final"] = done
         if done.any():
             infos["final_obs"] = obs.copy()
-            infos["final_info"] = {k: np.array(v) for k, v in infos.items() if k != "_final"}
+            # The info arrays are fresh (views of this step's copies): no second copy needed.
+            infos["final_info"] = {k: v for k, v in infos.items() if k != "_final"}
             envs = np.flatnonzero(done)
             self._reset_envs(envs)
             fresh = self.features.compute(self.sim, self._last_action)[0]
@@ -158,29 +164,26 @@ class FormationVectorEnv:
             raise ValueError(f"actions must be finite: env {env}, agent usv_{vessel} got {got}")
         return a
 
-    def _infos(self, terms: dict | None, reason: np.ndarray, vessel: np.ndarray | None = None):
-        sim = self.sim
-        st = sim.state
-        rec = st.record
-        infos: dict[str, Any] = {
-            "time": st.time.copy(),
-            "cross_track_error": sim.ctrl("y_e").copy(),
-            "along_track_error": sim.ctrl("x_e").copy(),
-            "formation_error": sim.formation_error,
-            "heading_error": sim.ctrl("psi_t").copy(),
-            "speed": np.hypot(st.nu[..., 0], st.nu[..., 1]),
-            "tau": rec[..., 0:2].copy(),
-            "tau_reference": st.ctrl[..., 0:2].copy(),
-            "disturbance": rec[..., 2:5].copy(),
-            "disturbance_estimate": rec[..., 5:8].copy(),
-            "external_disturbance": rec[..., 8:11].copy(),
-            "control_energy": st.energy.copy(),
-            "termination_reason": reason.copy(),
-            "terminated_by": np.full(self.num_envs, -1) if vessel is None else vessel.copy(),
-        }
-        if terms is not None:
-            for k, name in enumerate(REWARD_TERMS):
-                infos[f"reward_{name}"] = terms[..., k].copy()
+    def _infos(
+        self, terms: np.ndarray | None, reason: np.ndarray, vessel: np.ndarray | None = None
+    ):
+        st = self.sim.state
+        n_terms = 0 if terms is None else len(REWARD_TERMS)
+        gather_info(
+            st.time, st.ctrl, st.nu, st.energy, self._no_terms if terms is None else terms,
+            n_terms, self._info_buf,
+        )  # fmt: skip
+        # One copy each of the scalars and of the records; every entry is a view of them.
+        scalars = self._info_buf.copy()
+        vectors = np.concatenate([st.record, st.ctrl[..., 0:2]], axis=-1)
+        keys = self._info_keys if n_terms else INFO_SCALARS
+        infos: dict[str, Any] = {key: scalars[..., k] for k, key in enumerate(keys)}
+        infos["time"] = scalars[:, 0, 0]  # one time per env
+        for key, lo, hi in INFO_RECORD_SLICES:
+            infos[key] = vectors[..., lo:hi]
+        infos["tau_reference"] = vectors[..., N_RECORD : N_RECORD + 2]
+        infos["termination_reason"] = reason.copy()
+        infos["terminated_by"] = np.full(self.num_envs, -1) if vessel is None else vessel.copy()
         return infos
 
 
