@@ -72,3 +72,20 @@ def test_observer_converges_to_constant_disturbance_at_rate_k_e(k_e):
     t = np.arange(len(errors)) * config.dt
     # tau_hat(0) = 0 and tau_tilde_dot = -K_e tau_tilde: error = -force exp(-K_e t)
     np.testing.assert_allclose(errors, -force * np.exp(-k_e * t)[:, None], rtol=2e-3, atol=0.5)
+
+
+def test_path_parameter_rate_from_body_velocities_matches_eq_6():
+    from usv_envs.guidance import path_parameter_rate_body
+    from usv_envs.paths import wrap
+
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        u, v = rng.uniform(-3, 12), rng.uniform(-3, 3)
+        psi, chi_d = rng.uniform(-4, 4, 2)
+        x_e, sf = rng.uniform(-20, 20), rng.uniform(0.3, 2.0)
+        speed = math.hypot(u, v)
+        chi_e = wrap(psi + math.atan2(v, u) - chi_d)
+        expected = path_parameter_rate(speed, chi_e, x_e, 0.5, sf)
+        rel = psi - chi_d
+        got = path_parameter_rate_body(u, v, math.cos(rel), math.sin(rel), x_e, 0.5, sf)
+        assert got == pytest.approx(expected, abs=1e-9)

@@ -107,3 +107,29 @@ def test_path_pickles_and_compares():
     assert q == p and hash(q) == hash(p)
     with pytest.raises(ValueError):
         Path(np.zeros((1, 5)))
+
+
+@pytest.mark.parametrize("frame", [0, 1])
+@pytest.mark.parametrize(
+    "offset", [(0.0, 0.0), (0.0, 100.0), (0.0, 150.0), (0.0, -150.0), (40.0, -60.0)]
+)
+def test_offset_path_tangent_matches_offset_path_point(frame, offset):
+    """The RK4 stages' atan2-free form gives the same point and unit tangent, including an
+    offset beyond the turn radius (the offset path then runs backwards: chi + pi)."""
+    from usv_envs.paths import offset_path_point, offset_path_tangent
+
+    p = waypoint_path([[0, 0], [500, 0], [500, 400], [0, 900]], 120)
+    ox, oy = offset
+    for s in np.linspace(-50.0, p.length + 50.0, 157):
+        x, y, chi, _, sf = offset_path_point(p.segments, p.n_segments, s, ox, oy, frame)
+        tx, ty, c, sn, tsf = offset_path_tangent(p.segments, p.n_segments, s, ox, oy, frame)
+        assert (tx, ty, tsf) == pytest.approx((x, y, sf), abs=1e-9)
+        assert (c, sn) == pytest.approx((math.cos(chi), math.sin(chi)), abs=1e-12)
+
+
+def test_wrap_fast_path_agrees_with_the_modulo_form():
+    from usv_envs.paths import wrap
+
+    for a in np.linspace(-20.0, 20.0, 4001):
+        assert wrap(a) == pytest.approx((a + math.pi) % (2 * math.pi) - math.pi, abs=1e-12)
+        assert -math.pi <= wrap(a) < math.pi
