@@ -81,3 +81,15 @@ def test_gymnasium_envs_run_in_sb3_subprocesses():
         assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards))
     finally:
         venv.close()
+
+
+def test_random_starts_project_onto_the_start_of_the_path():
+    """Seeds 50006, 50011, 50118, 50169 and 50191 once started a vessel on a later leg that
+    passes near the start (a global projection): it then chased a structure point kilometres
+    away and the reference's formation error was ~1 km. Every vessel must start near s = 0."""
+    venv = FormationVectorEnv(200, scenario="random")
+    venv.reset(seed=50000)
+    theta = venv.sim.state.theta
+    spread = venv.cfg.random_position_spread
+    assert np.abs(theta).max() < 2 * spread + 50.0
+    assert np.abs(venv.sim.ctrl("x_e")).max() < 5.0  # a true (local) projection

@@ -14,7 +14,13 @@ from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_ac
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_RECORD_SLICES, INFO_SCALARS, gather_info
-from usv_envs.envs.scenario import initial_state, max_random_segments, random_path, sim_config
+from usv_envs.envs.scenario import (
+    initial_path_parameters,
+    initial_state,
+    max_random_segments,
+    random_path,
+    sim_config,
+)
 from usv_envs.formation_sim import FormationSim
 from usv_envs.simulator import N_RECORD
 
@@ -204,7 +210,10 @@ class FormationParallelEnv(ParallelEnv):
         if cfg.scenario == "random":
             self.sim.set_path(0, random_path(cfg, rng))
         eta0, nu0 = initial_state(cfg, self._sim_config, self.sim.paths[0], rng)
-        self.sim.reset([rng], eta0[None], nu0[None])
+        theta0 = initial_path_parameters(cfg, self._sim_config, self.sim.paths[0], eta0)
+        self.sim.reset(
+            [rng], eta0[None], nu0[None], theta0=None if theta0 is None else theta0[None]
+        )
         self.agents = list(self.possible_agents)
         self._cycle = 0
         self._last_action[:] = 0.0

@@ -125,3 +125,22 @@ def initial_state(
         eta0[i, 2] = float(p["chi"]) + rng.uniform(-spread, spread)
         nu0[i, 0] = rng.uniform(*cfg.random_speed)
     return eta0, nu0
+
+
+def initial_path_parameters(
+    cfg: EnvConfig, sim_cfg: SimConfig, path: Path, eta0: np.ndarray
+) -> np.ndarray | None:
+    """theta0 (N,) for a random start: each vessel's projection onto its own offset path,
+    searched only near s = 0 where it was placed. A search over the whole path can pick a
+    later leg that passes near the start (about 1 reset in 100 did: a vessel then chased a
+    structure point kilometres away). None for the paper scenario (the default projection).
+    """
+    if cfg.scenario == "paper":
+        return None
+    window = 2.0 * cfg.random_position_spread + 50.0  # [m]
+    return np.array(
+        [
+            path.project(eta0[i, :2], offset, cfg.frame, s_range=(-window, window))
+            for i, offset in enumerate(sim_cfg.offsets)
+        ]
+    )

@@ -13,7 +13,13 @@ from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_ac
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_RECORD_SLICES, INFO_SCALARS, gather_info
-from usv_envs.envs.scenario import initial_state, max_random_segments, random_path, sim_config
+from usv_envs.envs.scenario import (
+    initial_path_parameters,
+    initial_state,
+    max_random_segments,
+    random_path,
+    sim_config,
+)
 from usv_envs.formation_sim import FormationSim
 from usv_envs.simulator import N_RECORD
 
@@ -139,12 +145,16 @@ class FormationVectorEnv:
         cfg = self.cfg
         eta0 = np.empty((len(envs), self.n_vessels, 3))
         nu0 = np.empty((len(envs), self.n_vessels, 3))
+        theta0 = np.empty((len(envs), self.n_vessels)) if cfg.scenario == "random" else None
         rngs = [self._rngs[b] for b in envs]
         for k, b in enumerate(envs):
             if cfg.scenario == "random":
                 self.sim.set_path(int(b), random_path(cfg, rngs[k]))
-            eta0[k], nu0[k] = initial_state(cfg, self._sim_config, self.sim.paths[b], rngs[k])
-        self.sim.reset(rngs, eta0, nu0, envs=[int(b) for b in envs])
+            path = self.sim.paths[b]
+            eta0[k], nu0[k] = initial_state(cfg, self._sim_config, path, rngs[k])
+            if theta0 is not None:
+                theta0[k] = initial_path_parameters(cfg, self._sim_config, path, eta0[k])
+        self.sim.reset(rngs, eta0, nu0, envs=[int(b) for b in envs], theta0=theta0)
         self._cycles[envs] = 0
         self._last_action[envs] = 0.0
         self._energy_prev[envs] = 0.0
