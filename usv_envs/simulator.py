@@ -99,7 +99,7 @@ def _vessel_params(a, o):  # pragma: no cover - compiled
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _unpack_params(a):  # pragma: no cover - compiled
     """(plant, model, gains, sea) records from a :func:`pack_params` array."""
     plant = _vessel_params(a, 0)
@@ -275,7 +275,10 @@ def _derivative(
 def _advance_body(
     n_steps,
     dt,
-    params,
+    plant,
+    model,
+    g,
+    sea_p,
     use_reference,
     tau_offset,
     noise,
@@ -295,7 +298,6 @@ def _advance_body(
     record,
     active,
 ):  # pragma: no cover - compiled
-    plant, model, g, sea_p = _unpack_params(params)
     n_envs, n = st_eta.shape[0], st_eta.shape[1]
     frame = g.offset_frame
     for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
@@ -409,8 +411,116 @@ def _advance_body(
             noise_pos[b] += n_steps
 
 
-_advance = njit(cache=True)(_advance_body)
-_advance_parallel = njit(cache=True, parallel=True)(_advance_body)
+_advance_serial_body = njit(cache=True)(_advance_body)
+_advance_parallel_body = njit(cache=True, parallel=True)(_advance_body)
+
+
+# The entry points take the packed parameter array (cheap to dispatch) and unpack it before
+# the body; unpacking inside a parallel body trips numba's parfor lowering (tuples of arrays).
+@njit(cache=True)
+def _advance(
+    n_steps,
+    dt,
+    params,
+    use_reference,
+    tau_offset,
+    noise,
+    noise_pos,
+    st_eta,
+    st_nu,
+    st_mu,
+    st_theta,
+    st_filt,
+    st_sea,
+    st_time,
+    st_energy,
+    seg,
+    nseg,
+    offsets,
+    ctrl,
+    record,
+    active,
+):  # pragma: no cover - compiled
+    plant, model, g, sea_p = _unpack_params(params)
+    _advance_serial_body(
+        n_steps,
+        dt,
+        plant,
+        model,
+        g,
+        sea_p,
+        use_reference,
+        tau_offset,
+        noise,
+        noise_pos,
+        st_eta,
+        st_nu,
+        st_mu,
+        st_theta,
+        st_filt,
+        st_sea,
+        st_time,
+        st_energy,
+        seg,
+        nseg,
+        offsets,
+        ctrl,
+        record,
+        active,
+    )
+
+
+@njit(cache=True)
+def _advance_parallel(
+    n_steps,
+    dt,
+    params,
+    use_reference,
+    tau_offset,
+    noise,
+    noise_pos,
+    st_eta,
+    st_nu,
+    st_mu,
+    st_theta,
+    st_filt,
+    st_sea,
+    st_time,
+    st_energy,
+    seg,
+    nseg,
+    offsets,
+    ctrl,
+    record,
+    active,
+):  # pragma: no cover - compiled
+    plant, model, g, sea_p = _unpack_params(params)
+    _advance_parallel_body(
+        n_steps,
+        dt,
+        plant,
+        model,
+        g,
+        sea_p,
+        use_reference,
+        tau_offset,
+        noise,
+        noise_pos,
+        st_eta,
+        st_nu,
+        st_mu,
+        st_theta,
+        st_filt,
+        st_sea,
+        st_time,
+        st_energy,
+        seg,
+        nseg,
+        offsets,
+        ctrl,
+        record,
+        active,
+    )
 
 
 @njit(cache=True, inline="always")

@@ -6,20 +6,18 @@ residual:
   env:
     scenario: random
     action_mode: residual
-    # Thrust only (the formation is an along-track problem); 2x the limit, so the residual can
-    # override the surge law (at 1x the agent cannot hold much above u0 = 8 m/s in a turn).
-    residual_scale: [2.0, 0.0]
+    residual_scale: [1.0, 0.0]  # thrust only: the formation is an along-track problem
     w_cross_track: 5.0  # do not trade the reference's path accuracy for formation
     w_formation: 2.0
+    w_team: 2.0  # the leader too answers for the followers (it can wait for them in turns)
     w_progress: 1.0  # without speed or progress terms the agent learned to stop everyone
     w_effort: 0.0  # with it the agent learned to save energy by slowing everyone down
     w_action_rate: 2.0  # bang-bang thrust shakes the heading loop (seen in training)
     observe_coordination: true  # path lags and speed factors: what the sync law uses
-    termination_penalty: 200.0  # with 2x authority, early exploration braked into spin-outs
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [64, 64]
-    log_std_init: -1.2  # the same initial thrust noise (about 4 kN) as -0.5 at 1x
+    log_std_init: -0.5
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   hyperparams:
     n_steps: 128
