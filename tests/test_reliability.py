@@ -93,3 +93,30 @@ def test_random_starts_project_onto_the_start_of_the_path():
     spread = venv.cfg.random_position_spread
     assert np.abs(theta).max() < 2 * spread + 50.0
     assert np.abs(venv.sim.ctrl("x_e")).max() < 5.0  # a true (local) projection
+
+
+COLD_THREADED_SCRIPT = """
+import numpy as np
+from usv_envs import FormationVectorEnv
+venv = FormationVectorEnv(4, scenario="random", num_threads=2)
+venv.reset(seed=0)
+obs, *_ = venv.step(np.zeros((4, 3, 2)))
+print(np.isfinite(obs).all())
+"""
+
+
+def test_threaded_kernel_compiles_first_on_a_cold_cache(tmp_path):
+    """On an empty numba cache the parallel kernel compiled first once failed inside numba's
+    parfor passes (the serial one, compiled first, hid it)."""
+    import os
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run(
+        [sys.executable, "-c", COLD_THREADED_SCRIPT],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "True"
