@@ -76,6 +76,8 @@ def reference_control(
     u_d: float,
     surge_offset: float,
     out,
+    b: int,
+    i: int,
 ) -> None:
     """Evaluate the reference controller at one vessel state; write CTRL_FIELDS into ``out``.
 
@@ -90,7 +92,8 @@ def reference_control(
         u_d: surge set point [m/s].
         surge_offset: surge force added to this controller's output (residual mode) [N]; the
             applied force clip(tau_u + offset) is what the model predicts u_dot from.
-        out: float array of length N_CTRL.
+        out, b, i: the outputs go to out[b, i, :N_CTRL] (indices rather than a view of row
+            (b, i): a view costs an atomic reference count, which threads fight over).
     """
     x_e, y_e = frenet_errors(x, y, x_d, y_d, chi_d)
     speed2 = u * u + v * v
@@ -144,23 +147,23 @@ def reference_control(
         tau_r = -(m.m11 - m.m22) * u * v + d3 * r - h2 + m.m33 * feedback
     tau_r = _clip(tau_r, g.max_torque)
 
-    out[0] = tau_u
-    out[1] = tau_r
-    out[2] = fd0
-    out[3] = fd1
-    out[4] = x_e
-    out[5] = y_e
-    out[6] = chi_e
-    out[7] = psi_d
-    out[8] = psi_t
-    out[9] = r_d
-    out[10] = theta_dot
-    out[11] = h0
-    out[12] = h1
-    out[13] = h2
-    out[14] = u_d
-    out[15] = chi_d
-    out[16] = kappa
+    out[b, i, 0] = tau_u
+    out[b, i, 1] = tau_r
+    out[b, i, 2] = fd0
+    out[b, i, 3] = fd1
+    out[b, i, 4] = x_e
+    out[b, i, 5] = y_e
+    out[b, i, 6] = chi_e
+    out[b, i, 7] = psi_d
+    out[b, i, 8] = psi_t
+    out[b, i, 9] = r_d
+    out[b, i, 10] = theta_dot
+    out[b, i, 11] = h0
+    out[b, i, 12] = h1
+    out[b, i, 13] = h2
+    out[b, i, 14] = u_d
+    out[b, i, 15] = chi_d
+    out[b, i, 16] = kappa
 
 
 @njit(cache=True, inline="always")

@@ -141,12 +141,13 @@ def initial_sea_state(
 
 
 @njit(cache=True, inline="always")
-def sea_advance(x, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - compiled
-    """Advance filter state x[j] (length 2) by one half step with unit normals e0, e1."""
-    a = x[j, 0]
-    b = x[j, 1]
-    x[j, 0] = phi[0, 0] * a + phi[0, 1] * b + sqrt_q * chol[0, 0] * e0
-    x[j, 1] = phi[1, 0] * a + phi[1, 1] * b + sqrt_q * (chol[1, 0] * e0 + chol[1, 1] * e1)
+def sea_advance(x, b, i, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - compiled
+    """Advance filter state x[b, i, j] (length 2; x has shape (B, N, 3, 2)) by one half step
+    with unit normals e0, e1. Indices, not a view: views cost atomic reference counts."""
+    a = x[b, i, j, 0]
+    c = x[b, i, j, 1]
+    x[b, i, j, 0] = phi[0, 0] * a + phi[0, 1] * c + sqrt_q * chol[0, 0] * e0
+    x[b, i, j, 1] = phi[1, 0] * a + phi[1, 1] * c + sqrt_q * (chol[1, 0] * e0 + chol[1, 1] * e1)
 
 
 def simulate_sea(
@@ -157,9 +158,9 @@ def simulate_sea(
     Returns an array of shape (n_half_steps + 1, *shape, 3) [acceleration units]; the first
     sample is the stationary initial state. Uses the same update as the closed-loop kernel.
     """
-    state = initial_sea_state(params._replace(scale=1.0), rng, shape).reshape(-1, 3, 2)
-    out = np.empty((n_half_steps + 1, state.shape[0], 3))
-    noise = rng.standard_normal((n_half_steps, state.shape[0], 3, 2))
+    state = initial_sea_state(params._replace(scale=1.0), rng, shape).reshape(1, -1, 3, 2)
+    out = np.empty((n_half_steps + 1, state.shape[1], 3))
+    noise = rng.standard_normal((n_half_steps, state.shape[1], 3, 2))
     _simulate_sea(state, params.phi, params.chol, np.sqrt(np.asarray(params.q)), noise, out)
     out *= np.asarray(params.gain) * params.k_w
     return out.reshape(n_half_steps + 1, *shape, 3)
@@ -167,11 +168,13 @@ def simulate_sea(
 
 @njit(cache=True)
 def _simulate_sea(state, phi, chol, sqrt_q, noise, out):  # pragma: no cover - compiled
-    for n in range(state.shape[0]):
+    """state (1, n, 3, 2) advanced over the half steps of noise (K, n, 3, 2) into out."""
+    for n in range(state.shape[1]):
         for j in range(3):
-            out[0, n, j] = state[n, j, 1]
+            out[0, n, j] = state[0, n, j, 1]
     for k in range(noise.shape[0]):
-        for n in range(state.shape[0]):
+        for n in range(state.shape[1]):
             for j in range(3):
-                sea_advance(state[n], j, phi, chol, sqrt_q[j], noise[k, n, j, 0], noise[k, n, j, 1])
-                out[k + 1, n, j] = state[n, j, 1]
+                e0, e1 = noise[k, n, j, 0], noise[k, n, j, 1]
+                sea_advance(state, 0, n, j, phi, chol, sqrt_q[j], e0, e1)
+                out[k + 1, n, j] = state[0, n, j, 1]

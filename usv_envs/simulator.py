@@ -206,11 +206,12 @@ def _evaluate_env(
     theta_0 = st_theta[b, 0]
     theta_dot_0 = 0.0
     # The leader's base-path point: every structure point P_d(theta_0) + L_i is an offset of it.
-    bx, by, bchi, _ = path_point(seg[b], nseg[b], theta_0)
+    seg_b = seg[b]  # one view per call (views cost atomic reference counts)
+    bx, by, bchi, _ = path_point(seg_b, nseg[b], theta_0)
     for i in range(n):
         ox, oy = offsets[b, i, 0], offsets[b, i, 1]
         x_d, y_d, chi_d, kappa, sf = offset_path_point(
-            seg[b], nseg[b], st_theta[b, i], ox, oy, frame
+            seg_b, nseg[b], st_theta[b, i], ox, oy, frame
         )
         u_d = _surge_setpoint(g, i, st_theta[b, i], theta_0, theta_dot_0, sf)
         reference_control(
@@ -234,7 +235,9 @@ def _evaluate_env(
             sf,
             u_d,
             tau_offset[b, i, 0] if use_offset else 0.0,
-            ctrl[b, i],
+            ctrl,
+            b,
+            i,
         )
         if i == 0:
             theta_dot_0 = ctrl[b, 0, THETA_DOT]
@@ -246,9 +249,9 @@ def _evaluate_env(
 
 @njit(cache=True, inline="always")
 def _derivative(
-    plant, model, g, seg, nseg, ox, oy, frame, y, tau_u, tau_r, te_u, te_v, te_r, dy
+    plant, model, g, seg, nseg, ox, oy, frame, y, tau_u, tau_r, te_u, te_v, te_r, k, stage
 ):  # pragma: no cover - compiled
-    """Time derivative of the integrated vessel states y (length N_DYN) into dy.
+    """Time derivative of the integrated vessel states y (length N_DYN) into k[stage].
 
     Called four times per vessel and physics step, so it avoids every angle it does not
     need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
@@ -260,16 +263,18 @@ def _derivative(
     m0, m1, m2 = observer_rate(model, g, y[6], y[7], y[8], u, v, r, tau_u, tau_r)
     x_d, y_d, cd, sd, sf = offset_path_tangent(seg, nseg, y[9], ox, oy, frame)
     x_e = cd * (y[0] - x_d) + sd * (y[1] - y_d)  # eq. (4)
-    dy[0] = u * cp - v * sp  # eq. (1)
-    dy[1] = u * sp + v * cp
-    dy[2] = r
-    dy[3] = du
-    dy[4] = dv
-    dy[5] = dr
-    dy[6] = m0
-    dy[7] = m1
-    dy[8] = m2
-    dy[9] = path_parameter_rate_body(u, v, cp * cd + sp * sd, sp * cd - cp * sd, x_e, g.k_x, sf)
+    k[stage, 0] = u * cp - v * sp  # eq. (1)
+    k[stage, 1] = u * sp + v * cp
+    k[stage, 2] = r
+    k[stage, 3] = du
+    k[stage, 4] = dv
+    k[stage, 5] = dr
+    k[stage, 6] = m0
+    k[stage, 7] = m1
+    k[stage, 8] = m2
+    k[stage, 9] = path_parameter_rate_body(
+        u, v, cp * cd + sp * sd, sp * cd - cp * sd, x_e, g.k_x, sf
+    )
 
 
 def _advance_body(
@@ -303,6 +308,7 @@ def _advance_body(
     for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
         if not active[b]:
             continue
+        seg_b = seg[b]  # one view per env and call (views cost atomic reference counts)
         y0 = np.empty(N_DYN)
         yt = np.empty(N_DYN)
         k = np.empty((4, N_DYN))
@@ -337,7 +343,7 @@ def _advance_body(
                 tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
                 st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
                 # Sea at t, t + dt/2, t + dt.
-                _sea_samples(sea_p, st_sea[b, i], noise, b, noise_pos[b] + step, i, te)
+                _sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
                 y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
                 y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
@@ -357,7 +363,7 @@ def _advance_body(
                         plant,
                         model,
                         g,
-                        seg[b],
+                        seg_b,
                         nseg[b],
                         ox,
                         oy,
@@ -368,19 +374,20 @@ def _advance_body(
                         te[row, 0],
                         te[row, 1],
                         te[row, 2],
-                        k[stage],
+                        k,
+                        stage,
                     )
                 # Records at the step start.
-                rec = record[b, i]
-                rec[0] = tau_u
-                rec[1] = tau_r
+                record[b, i, 0] = tau_u
+                record[b, i, 1] = tau_r
                 l0, l1, l2 = lumped_disturbance(
                     model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
                 )
-                rec[2], rec[3], rec[4] = l0, l1, l2
+                record[b, i, 2], record[b, i, 3], record[b, i, 4] = l0, l1, l2
                 e0, e1, e2 = observer_estimate(model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5])
-                rec[5], rec[6], rec[7] = e0, e1, e2
-                rec[8], rec[9], rec[10] = te[0, 0], te[0, 1], te[0, 2]
+                record[b, i, 5], record[b, i, 6], record[b, i, 7] = e0, e1, e2
+                for j in range(3):
+                    record[b, i, 8 + j] = te[0, j]
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
@@ -524,25 +531,19 @@ def _advance_parallel(
 
 
 @njit(cache=True, inline="always")
-def _sea_samples(sea_p, x, noise, b, row, i, te):  # pragma: no cover - compiled
-    """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance x by dt with the
-    unit normals of noise row ``row`` of env b."""
+def _sea_samples(sea_p, sea, noise, b, i, row, te):  # pragma: no cover - compiled
+    """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance the wave
+    filters sea[b, i] by dt with the unit normals of noise row ``row`` of env b."""
     if not sea_p.enabled:
         return
     for j in range(3):
-        te[0, j] = sea_p.force_gain[j] * x[j, 1] + sea_p.force_bias[j]
+        te[0, j] = sea_p.force_gain[j] * sea[b, i, j, 1] + sea_p.force_bias[j]
     for half in range(2):
         for j in range(3):
-            sea_advance(
-                x,
-                j,
-                sea_p.phi,
-                sea_p.chol,
-                sea_p.sqrt_q[j],
-                noise[b, row, i, half, j, 0],
-                noise[b, row, i, half, j, 1],
-            )
-            te[half + 1, j] = sea_p.force_gain[j] * x[j, 1] + sea_p.force_bias[j]
+            e0 = noise[b, row, i, half, j, 0]
+            e1 = noise[b, row, i, half, j, 1]
+            sea_advance(sea, b, i, j, sea_p.phi, sea_p.chol, sea_p.sqrt_q[j], e0, e1)
+            te[half + 1, j] = sea_p.force_gain[j] * sea[b, i, j, 1] + sea_p.force_bias[j]
 
 
 @njit(cache=True)
