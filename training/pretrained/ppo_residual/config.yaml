@@ -7,9 +7,11 @@ env:
   - 0.0
   w_cross_track: 5.0
   w_formation: 2.0
+  w_team: 2.0
   w_progress: 1.0
   w_effort: 0.0
   w_action_rate: 2.0
+  observe_coordination: true
 policy: MlpPolicy
 policy_kwargs:
   net_arch:

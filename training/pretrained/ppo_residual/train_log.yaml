@@ -1,8 +1,5 @@
-- timesteps: 6002688
-  timesteps_this_call: 6002688
-  wall_time_s: 538.1
-  interrupted: false
 - timesteps: 16005120
-  timesteps_this_call: 10002432
-  wall_time_s: 554.0
+  timesteps_this_call: 16005120
+  wall_time_s: 722.8
   interrupted: false
+  note: the committed model is the checkpoint at 2999808 vessel-steps, reached after 133 s
