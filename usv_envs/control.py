@@ -93,7 +93,7 @@ def reference_control(
         surge_offset: surge force added to this controller's output (residual mode) [N]; the
             applied force clip(tau_u + offset) is what the model predicts u_dot from.
         out, b, i: the outputs go to out[b, i, :N_CTRL] (indices rather than a view of row
-            (b, i): a view costs an atomic reference count, which threads fight over).
+            (b, i): no reference counting in the kernel's hot loop).
     """
     x_e, y_e = frenet_errors(x, y, x_d, y_d, chi_d)
     speed2 = u * u + v * v

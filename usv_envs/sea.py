@@ -143,7 +143,7 @@ def initial_sea_state(
 @njit(cache=True, inline="always")
 def sea_advance(x, b, i, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - compiled
     """Advance filter state x[b, i, j] (length 2; x has shape (B, N, 3, 2)) by one half step
-    with unit normals e0, e1. Indices, not a view: views cost atomic reference counts."""
+    with unit normals e0, e1 (indices, not a view: no reference counting in the hot loop)."""
     a = x[b, i, j, 0]
     c = x[b, i, j, 1]
     x[b, i, j, 0] = phi[0, 0] * a + phi[0, 1] * c + sqrt_q * chol[0, 0] * e0

@@ -76,7 +76,7 @@ def pack_params(
     these records); one array argument costs a few tens of ns. The kernel rebuilds the
     records with :func:`_unpack_params`.
     """
-    return np.concatenate(
+    packed = np.concatenate(
         [
             np.asarray(plant, dtype=np.float64),
             np.asarray(model, dtype=np.float64),
@@ -89,6 +89,8 @@ def pack_params(
             sea.force_bias,
         ]
     )
+    assert packed.shape == (2 * N_VESSEL_PARAMS + N_GAINS + N_SEA_PARAMS,)
+    return packed
 
 
 @njit(cache=True, inline="always")
@@ -206,7 +208,7 @@ def _evaluate_env(
     theta_0 = st_theta[b, 0]
     theta_dot_0 = 0.0
     # The leader's base-path point: every structure point P_d(theta_0) + L_i is an offset of it.
-    seg_b = seg[b]  # one view per call (views cost atomic reference counts)
+    seg_b = seg[b]  # one view per call, not one per use (each is a refcount pair)
     bx, by, bchi, _ = path_point(seg_b, nseg[b], theta_0)
     for i in range(n):
         ox, oy = offsets[b, i, 0], offsets[b, i, 1]
@@ -308,7 +310,7 @@ def _advance_body(
     for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
         if not active[b]:
             continue
-        seg_b = seg[b]  # one view per env and call (views cost atomic reference counts)
+        seg_b = seg[b]  # one view per env and call, not one per use
         y0 = np.empty(N_DYN)
         yt = np.empty(N_DYN)
         k = np.empty((4, N_DYN))
