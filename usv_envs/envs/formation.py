@@ -13,7 +13,7 @@ from pettingzoo import ParallelEnv
 from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
-from usv_envs.envs.info import INFO_RECORD_SLICES, INFO_SCALARS, gather_info
+from usv_envs.envs.info import INFO_KEYS, INFO_RECORD_SLICES, INFO_SCALARS, gather_info
 from usv_envs.envs.scenario import (
     initial_path_parameters,
     initial_state,
@@ -183,8 +183,7 @@ class FormationParallelEnv(ParallelEnv):
         self._rngs: list[np.random.Generator] = []
         self._agent_set = frozenset(self.possible_agents)
         self._action_shape = (n, 2)
-        self._info_keys = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
-        self._info_buf = np.zeros((1, n, len(self._info_keys)))
+        self._info_buf = np.zeros((1, n, len(INFO_KEYS)))
         self._no_terms = np.zeros((1, n, len(REWARD_TERMS) + 1))
         self._trail: list[np.ndarray] = []
         self._renderer = None
@@ -325,7 +324,7 @@ class FormationParallelEnv(ParallelEnv):
         )  # fmt: skip
         rows = self._info_buf[0].tolist()
         # At reset there are no reward entries: the shorter key tuple ends the zip early.
-        keys = self._info_keys if n_terms else INFO_SCALARS
+        keys = INFO_KEYS if n_terms else INFO_SCALARS
         # One copy of the record and reference input; the per-agent arrays are views of it.
         vectors = np.concatenate([st.record[0], st.ctrl[0, :, 0:2]], axis=1)
         by_name = self.possible_agents[by] if by >= 0 else ""

@@ -12,6 +12,7 @@ import math
 from numba import njit
 
 from usv_envs.control import C
+from usv_envs.envs.features import REWARD_TERMS
 
 # Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.
 INFO_SCALARS = (
@@ -23,6 +24,8 @@ INFO_SCALARS = (
     "speed",  # |(u, v)| [m/s]
     "control_energy",  # int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt so far [s]
 )
+# Every scalar key of a step's info, in the column order of the gathered array.
+INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
 # Vector entries: (key, first, last + 1) columns of the simulator's record.
 INFO_RECORD_SLICES = (
     ("tau", 0, 2),  # applied input [N, N m]

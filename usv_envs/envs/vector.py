@@ -12,7 +12,7 @@ from gymnasium.utils import seeding
 from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
-from usv_envs.envs.info import INFO_RECORD_SLICES, INFO_SCALARS, gather_info
+from usv_envs.envs.info import INFO_KEYS, INFO_RECORD_SLICES, INFO_SCALARS, gather_info
 from usv_envs.envs.scenario import (
     initial_path_parameters,
     initial_state,
@@ -83,8 +83,7 @@ class FormationVectorEnv:
         self._tau = np.zeros((b, n, 2))  # applied offsets of the step [N, N m]
         self._change = np.zeros((b, n, 2))  # actions - previous actions
         self._energy_rate = np.zeros((b, n))
-        self._info_keys = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
-        self._info_buf = np.zeros((b, n, len(self._info_keys)))
+        self._info_buf = np.zeros((b, n, len(INFO_KEYS)))
         self._no_terms = np.zeros((b, n, len(REWARD_TERMS) + 1))
 
     # ------------------------------------------------------------------ API
@@ -186,7 +185,7 @@ class FormationVectorEnv:
         # One copy each of the scalars and of the records; every entry is a view of them.
         scalars = self._info_buf.copy()
         vectors = np.concatenate([st.record, st.ctrl[..., 0:2]], axis=-1)
-        keys = self._info_keys if n_terms else INFO_SCALARS
+        keys = INFO_KEYS if n_terms else INFO_SCALARS
         infos: dict[str, Any] = {key: scalars[..., k] for k, key in enumerate(keys)}
         infos["time"] = scalars[:, 0, 0]  # one time per env
         for key, lo, hi in INFO_RECORD_SLICES:
