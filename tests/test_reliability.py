@@ -95,28 +95,33 @@ def test_random_starts_project_onto_the_start_of_the_path():
     assert np.abs(venv.sim.ctrl("x_e")).max() < 5.0  # a true (local) projection
 
 
-COLD_THREADED_SCRIPT = """
-import numpy as np
+CACHE_SCRIPT = """
+import sys, hashlib, numpy as np
 from usv_envs import FormationVectorEnv
-venv = FormationVectorEnv(4, scenario="random", num_threads=2)
+venv = FormationVectorEnv(4, scenario="random", num_threads=int(sys.argv[1]))
 venv.reset(seed=0)
-obs, *_ = venv.step(np.zeros((4, 3, 2)))
-print(np.isfinite(obs).all())
+for _ in range(20):
+    obs, *_ = venv.step(np.full((4, 3, 2), 0.1))
+print(hashlib.sha256(obs.tobytes()).hexdigest())
 """
 
 
-def test_threaded_kernel_compiles_first_on_a_cold_cache(tmp_path):
-    """On an empty numba cache the parallel kernel compiled first once failed inside numba's
-    parfor passes (the serial one, compiled first, hid it)."""
+def test_serial_and_threaded_kernels_share_a_cold_cache_across_processes(tmp_path):
+    """Each process after the first loads the kernels from numba's disk cache. The serial and
+    parallel kernels once shared one cache file: the threaded kernel compiled first failed on
+    a cold cache, later the serial kernel crashed and the threaded one ran serially."""
     import os
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    out = subprocess.run(
-        [sys.executable, "-c", COLD_THREADED_SCRIPT],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env=env,
-    )
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip() == "True"
+    digests = []
+    for threads in (2, 1, 2, 1):
+        out = subprocess.run(
+            [sys.executable, "-c", CACHE_SCRIPT, str(threads)],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env=env,
+        )
+        assert out.returncode == 0, f"{threads} threads: {out.stderr[-2000:]}"
+        digests.append(out.stdout.strip())
+    assert len(digests[0]) == 64 and len(set(digests)) == 1

@@ -19,6 +19,7 @@ surge set points to theta_0.
 from __future__ import annotations
 
 import math
+import types
 from typing import NamedTuple
 
 import numpy as np
@@ -420,8 +421,22 @@ def _advance_body(
             noise_pos[b] += n_steps
 
 
-_advance_serial_body = njit(cache=True)(_advance_body)
-_advance_parallel_body = njit(cache=True, parallel=True)(_advance_body)
+def _renamed(fn, name: str):
+    """A copy of ``fn`` under another name. numba names a cache file after the function's
+    qualified name and line: two jits of one function (serial and parallel) would share it and
+    each load the other's machine code (seen: the threaded kernel ran serially, and the serial
+    one crashed, in the second process that used the cache)."""
+    code = fn.__code__.replace(co_name=name, co_qualname=name)
+    clone = types.FunctionType(code, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    clone.__qualname__ = name
+    clone.__module__ = fn.__module__
+    return clone
+
+
+_advance_serial_body = njit(cache=True)(_renamed(_advance_body, "_advance_serial_body"))
+_advance_parallel_body = njit(cache=True, parallel=True)(
+    _renamed(_advance_body, "_advance_parallel_body")
+)
 
 
 # The entry points take the packed parameter array (cheap to dispatch) and unpack it before
