@@ -8,8 +8,8 @@ residual:
     action_mode: residual
     residual_scale: [1.0, 0.0]  # thrust only: the formation is an along-track problem
     w_cross_track: 5.0  # do not trade the reference's path accuracy for formation
-    w_formation: 2.0
-    w_team: 2.0  # the leader too answers for the followers (it can wait for them in turns)
+    w_formation: 6.0  # strong enough to resolve sub-metre errors (2.0: 0.87 m, 6.0: 0.63 m on validation)
+    w_team: 6.0  # the leader too answers for the followers (it can wait for them in turns)
     w_progress: 1.0  # without speed or progress terms the agent learned to stop everyone
     w_effort: 0.0  # with it the agent learned to save energy by slowing everyone down
     w_action_rate: 2.0  # bang-bang thrust shakes the heading loop (seen in training)

@@ -6,8 +6,8 @@ env:
   - 1.0
   - 0.0
   w_cross_track: 5.0
-  w_formation: 2.0
-  w_team: 2.0
+  w_formation: 6.0
+  w_team: 6.0
   w_progress: 1.0
   w_effort: 0.0
   w_action_rate: 2.0
