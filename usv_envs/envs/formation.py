@@ -12,8 +12,8 @@ from pettingzoo import ParallelEnv
 
 from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
 from usv_envs.envs.config import EnvConfig
-from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
-from usv_envs.envs.info import INFO_KEYS, INFO_RECORD_SLICES, INFO_SCALARS, gather_info
+from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
+from usv_envs.envs.info import INFO_VECTOR_SLICES, InfoGatherer
 from usv_envs.envs.scenario import (
     initial_path_parameters,
     initial_state,
@@ -22,7 +22,6 @@ from usv_envs.envs.scenario import (
     sim_config,
 )
 from usv_envs.formation_sim import FormationSim
-from usv_envs.simulator import N_RECORD
 
 TRAIL_LENGTH = 4000  # rendered trail, in env steps
 
@@ -183,8 +182,7 @@ class FormationParallelEnv(ParallelEnv):
         self._rngs: list[np.random.Generator] = []
         self._agent_set = frozenset(self.possible_agents)
         self._action_shape = (n, 2)
-        self._info_buf = np.zeros((1, n, len(INFO_KEYS)))
-        self._no_terms = np.zeros((1, n, len(REWARD_TERMS) + 1))
+        self._info = InfoGatherer(1, n)
         self._trail: list[np.ndarray] = []
         self._renderer = None
         self.np_random: np.random.Generator | None = None
@@ -316,25 +314,16 @@ class FormationParallelEnv(ParallelEnv):
         return {a: self._obs[0, i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self, terms: np.ndarray | None, reason: str, by: int) -> dict[str, dict]:
-        st = self.sim.state
-        n_terms = 0 if terms is None else len(REWARD_TERMS)
-        gather_info(
-            st.time, st.ctrl, st.nu, st.energy, self._no_terms if terms is None else terms,
-            n_terms, self._info_buf,
-        )  # fmt: skip
-        rows = self._info_buf[0].tolist()
-        # At reset there are no reward entries: the shorter key tuple ends the zip early.
-        keys = INFO_KEYS if n_terms else INFO_SCALARS
-        # One copy of the record and reference input; the per-agent arrays are views of it.
-        vectors = np.concatenate([st.record[0], st.ctrl[0, :, 0:2]], axis=1)
+        scalars, keys, vectors = self._info.gather(self.sim.state, terms)
+        rows = scalars[0].tolist()
         by_name = self.possible_agents[by] if by >= 0 else ""
         infos = {}
         for i, agent in enumerate(self.possible_agents):
+            # At reset there are no reward entries: the shorter key tuple ends the zip early.
             info = dict(zip(keys, rows[i], strict=False))
-            row = vectors[i]
-            for key, lo, hi in INFO_RECORD_SLICES:
+            row = vectors[0, i]  # the per-agent arrays are views of this step's copy
+            for key, lo, hi in INFO_VECTOR_SLICES:
                 info[key] = row[lo:hi]
-            info["tau_reference"] = row[N_RECORD : N_RECORD + 2]
             info["termination_reason"] = reason
             info["terminated_by"] = by_name
             infos[agent] = info

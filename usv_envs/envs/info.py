@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from usv_envs.control import C
 from usv_envs.envs.features import REWARD_TERMS
+from usv_envs.simulator import N_RECORD
 
 # Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.
 INFO_SCALARS = (
@@ -26,12 +28,14 @@ INFO_SCALARS = (
 )
 # Every scalar key of a step's info, in the column order of the gathered array.
 INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
-# Vector entries: (key, first, last + 1) columns of the simulator's record.
-INFO_RECORD_SLICES = (
+# Vector entries: (key, first, last + 1) columns of InfoGatherer's vector block (the
+# simulator's record, then the reference input).
+INFO_VECTOR_SLICES = (
     ("tau", 0, 2),  # applied input [N, N m]
     ("disturbance", 2, 5),  # lumped disturbance the observer targets [N, N, N m]
     ("disturbance_estimate", 5, 8),  # observer estimate [N, N, N m]
     ("external_disturbance", 8, 11),  # sea forces [N, N, N m]
+    ("tau_reference", N_RECORD, N_RECORD + 2),  # reference controller input [N, N m]
 )
 _XE, _YE, _PSIT, _FX, _FY = C["x_e"], C["y_e"], C["psi_t"], C["form_x"], C["form_y"]
 
@@ -53,3 +57,25 @@ def gather_info(time, ctrl, nu, energy, terms, n_terms, out):  # pragma: no cove
             o[6] = energy[b, i]
             for k in range(n_terms):
                 o[k0 + k] = terms[b, i, k]
+
+
+class InfoGatherer:
+    """The info entries of a (B, N) batch at the current simulation state."""
+
+    def __init__(self, n_envs: int, n_vessels: int) -> None:
+        self._buf = np.zeros((n_envs, n_vessels, len(INFO_KEYS)))
+        self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
+
+    def gather(self, state, terms: np.ndarray | None) -> tuple[np.ndarray, tuple, np.ndarray]:
+        """(scalars (B, N, K), their keys, vectors (B, N, N_RECORD + 2)).
+
+        ``scalars`` is an internal buffer (valid until the next call; copy to keep it) whose
+        columns are ``keys``: INFO_KEYS, or INFO_SCALARS when ``terms`` is None (at reset).
+        ``vectors`` is a fresh copy of the records and the reference input, sliced by
+        INFO_VECTOR_SLICES.
+        """
+        n_terms = 0 if terms is None else len(REWARD_TERMS)
+        terms = self._no_terms if terms is None else terms
+        gather_info(state.time, state.ctrl, state.nu, state.energy, terms, n_terms, self._buf)
+        vectors = np.concatenate([state.record, state.ctrl[..., 0:2]], axis=-1)
+        return self._buf, INFO_KEYS if n_terms else INFO_SCALARS, vectors

@@ -11,8 +11,8 @@ from gymnasium.utils import seeding
 
 from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
 from usv_envs.envs.config import EnvConfig
-from usv_envs.envs.features import OBS_LIMIT, REWARD_TERMS, TERMINATION_REASONS, Features
-from usv_envs.envs.info import INFO_KEYS, INFO_RECORD_SLICES, INFO_SCALARS, gather_info
+from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
+from usv_envs.envs.info import INFO_VECTOR_SLICES, InfoGatherer
 from usv_envs.envs.scenario import (
     initial_path_parameters,
     initial_state,
@@ -21,7 +21,6 @@ from usv_envs.envs.scenario import (
     sim_config,
 )
 from usv_envs.formation_sim import FormationSim
-from usv_envs.simulator import N_RECORD
 
 
 class FormationVectorEnv:
@@ -83,8 +82,7 @@ class FormationVectorEnv:
         self._tau = np.zeros((b, n, 2))  # applied offsets of the step [N, N m]
         self._change = np.zeros((b, n, 2))  # actions - previous actions
         self._energy_rate = np.zeros((b, n))
-        self._info_buf = np.zeros((b, n, len(INFO_KEYS)))
-        self._no_terms = np.zeros((b, n, len(REWARD_TERMS) + 1))
+        self._info = InfoGatherer(b, n)
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -175,22 +173,13 @@ class FormationVectorEnv:
 
     def _infos(
         self, terms: np.ndarray | None, reason: np.ndarray, vessel: np.ndarray | None = None
-    ):
-        st = self.sim.state
-        n_terms = 0 if terms is None else len(REWARD_TERMS)
-        gather_info(
-            st.time, st.ctrl, st.nu, st.energy, self._no_terms if terms is None else terms,
-            n_terms, self._info_buf,
-        )  # fmt: skip
-        # One copy each of the scalars and of the records; every entry is a view of them.
-        scalars = self._info_buf.copy()
-        vectors = np.concatenate([st.record, st.ctrl[..., 0:2]], axis=-1)
-        keys = INFO_KEYS if n_terms else INFO_SCALARS
+    ) -> dict[str, Any]:
+        scalars, keys, vectors = self._info.gather(self.sim.state, terms)
+        scalars = scalars.copy()  # every entry is a view of this copy or of ``vectors``
         infos: dict[str, Any] = {key: scalars[..., k] for k, key in enumerate(keys)}
         infos["time"] = scalars[:, 0, 0]  # one time per env
-        for key, lo, hi in INFO_RECORD_SLICES:
+        for key, lo, hi in INFO_VECTOR_SLICES:
             infos[key] = vectors[..., lo:hi]
-        infos["tau_reference"] = vectors[..., N_RECORD : N_RECORD + 2]
         infos["termination_reason"] = reason.copy()
         infos["terminated_by"] = np.full(self.num_envs, -1) if vessel is None else vessel.copy()
         return infos
