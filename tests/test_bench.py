@@ -28,3 +28,11 @@ def test_bench_table_lists_every_measurement():
     table = bench.format_table(result)
     assert "| ParallelEnv, 3 vessels, residual mode | 2 env steps/s |" in table
     assert "2 numba threads" in table and "25.0 %" in table and "0.50x" in table
+
+
+def test_ppo_share_runs_the_shipped_residual_config():
+    result = bench.bench_ppo_share(100)  # one rollout and one update
+    assert result is not None
+    assert 0.0 < result["env_share"] < 1.0
+    assert result["ppo_steps_per_s"] > 0
+    assert result["config"] == "training/configs/ppo.yaml [residual]"

@@ -121,9 +121,37 @@ def test_offset_path_tangent_matches_offset_path_point(frame, offset):
     p = waypoint_path([[0, 0], [500, 0], [500, 400], [0, 900]], 120)
     ox, oy = offset
     for s in np.linspace(-50.0, p.length + 50.0, 157):
-        x, y, chi, _, sf = offset_path_point(p.segments, p.n_segments, s, ox, oy, frame)
-        tx, ty, c, sn, tsf = offset_path_tangent(p.segments, p.n_segments, s, ox, oy, frame)
+        x, y, chi, _, sf = offset_path_point(p.table, p.n_segments, s, ox, oy, frame)
+        tx, ty, c, sn, tsf = offset_path_tangent(p.table, p.n_segments, s, ox, oy, frame)
         assert (tx, ty, tsf) == pytest.approx((x, y, sf), abs=1e-9)
+        assert (c, sn) == pytest.approx((math.cos(chi), math.sin(chi)), abs=1e-12)
+
+
+def test_segment_table_trig_columns_give_the_direct_formulas():
+    """Lines and arcs read cos/sin(chi0) from the table; the points equal the direct forms."""
+    from usv_envs.paths import COS0, SIN0, base_point, segment_table
+
+    p = waypoint_path([[0, 0], [500, 0], [500, 400], [0, 900]], 120)
+    table = segment_table(p.segments)
+    assert np.array_equal(table[:, :6], p.segments)
+    assert np.array_equal(p.table, table)
+    assert table[:, COS0] == pytest.approx(np.cos(p.segments[:, 4]), abs=1e-15)
+    assert table[:, SIN0] == pytest.approx(np.sin(p.segments[:, 4]), abs=1e-15)
+    for s in np.linspace(-50.0, p.length + 50.0, 211):
+        x, y, chi, kappa, c, sn = base_point(p.table, p.n_segments, s)
+        j = max(0, int(np.searchsorted(p.segments[:, 0], s, side="right")) - 1)
+        s0, _, x0, y0, chi0, k0 = p.segments[j]
+        if k0 == 0.0:
+            want = (x0 + (s - s0) * math.cos(chi0), y0 + (s - s0) * math.sin(chi0), chi0)
+        else:
+            ch = chi0 + k0 * (s - s0)
+            want = (
+                x0 + (math.sin(ch) - math.sin(chi0)) / k0,
+                y0 - (math.cos(ch) - math.cos(chi0)) / k0,
+                ch,
+            )
+        assert (x, y, chi) == pytest.approx(want, abs=1e-9)
+        assert kappa == k0
         assert (c, sn) == pytest.approx((math.cos(chi), math.sin(chi)), abs=1e-12)
 
 

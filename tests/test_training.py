@@ -135,6 +135,8 @@ def test_bad_cli_input_is_a_clear_error(argv, message):
         ("residual: {env: {}, hyperparams: {n_stepz: 3}}\n", "bad ppo hyperparameters"),
         ("residual: {env: {}, hyperparams: {}, n_envs: 0}\n", "n_envs must be"),
         ("!!python/object/apply:os.system ['echo hi']\n", "not valid YAML"),
+        ("residual: {env: {}, hyperparams: {learning_rate: lin_x}}\n", "'lin_<positive number>'"),
+        ("residual: {env: {}, hyperparams: {clip_range: fast}}\n", "'lin_<positive number>'"),
     ],
 )
 def test_bad_yaml_config_is_a_clear_error(tmp_path, text, message):
@@ -153,6 +155,43 @@ def test_bad_yaml_config_is_a_clear_error(tmp_path, text, message):
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_linear_schedules_decay_over_the_learn_call(tmp_path):
+    from stable_baselines3 import PPO
+
+    from training.configs_io import load_run_config, resolve_schedules
+    from training.train import make_vec_envs
+
+    path = tmp_path / "ppo.yaml"
+    path.write_text(
+        SMALL["ppo"].join(["residual:\n", ""]).replace(
+            "n_epochs: 1}", "n_epochs: 1, learning_rate: lin_1e-3, clip_range: lin_0.2}"
+        )
+    )
+    cfg = load_run_config(path, "residual")
+    assert cfg["hyperparams"]["learning_rate"] == "lin_1e-3"  # the saved config keeps the text
+    hyper = resolve_schedules(cfg["hyperparams"])
+    assert hyper["learning_rate"](1.0) == pytest.approx(1e-3)
+    assert hyper["clip_range"](0.25) == pytest.approx(0.05)
+    train_env, eval_env = make_vec_envs(cfg, seed=0)
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    rates = []
+
+    class RecordRate(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            rates.append(self.model.policy.optimizer.param_groups[0]["lr"])
+
+        def _on_step(self) -> bool:
+            return True
+
+    model = PPO("MlpPolicy", train_env, device="cpu", seed=0, **hyper)
+    model.learn(total_timesteps=4 * 32 * train_env.num_envs, callback=RecordRate())
+    # SB3 sets the rate at each update from the progress left after that rollout.
+    assert rates == pytest.approx([1e-3, 0.75e-3, 0.5e-3, 0.25e-3])
+    train_env.close()
+    eval_env.close()
 
 
 def test_shared_policy_vec_env_accounting():

@@ -7,7 +7,7 @@ Gymnasium Box costs about 18 us, more than the env step we measure). Rates:
 * FormationVectorEnv: vessel-steps/s (env steps x vessels; controller, observation, reward
   and auto-reset included) at several num_envs and n_vessels.
 * MPE2 ``simple_spread_v3`` (parallel API) and Gymnasium ``Pendulum-v1``, when installed.
-* The env's share of wall time in an SB3 PPO run on the shared-policy bridge.
+* The env's share of wall time in SB3 PPO training with the shipped residual config.
 """
 
 from __future__ import annotations
@@ -94,33 +94,58 @@ def bench_pendulum(n_calls: int) -> float | None:
     return _rate(lambda k: env.step(actions[k & 63]), n_calls)
 
 
-def bench_ppo_share(total_timesteps: int) -> dict[str, float] | None:
+def bench_ppo_share(total_timesteps: int) -> dict[str, Any] | None:
+    """Env share of wall time in SB3 PPO training with the shipped residual configuration.
+
+    The run is what ``usv-envs train --algo ppo --action-mode residual`` builds (the
+    ``training/configs/ppo.yaml`` section: VecNormalize over the shared-policy bridge, the
+    same env options and PPO hyperparameters), without its evaluation and checkpoint
+    callbacks. "Env" is the bridge's ``step_wait`` (vector env, auto-reset and SB3 info
+    lists); SB3's own wrappers count as training.
+    """
     try:
         import torch
         from stable_baselines3 import PPO
     except ImportError:
         return None
-    from training.vec_bridge import SharedPolicyVecEnv
+    from pathlib import Path as FsPath
+
+    from training.configs_io import load_run_config, resolve_schedules
+    from training.train import make_vec_envs
 
     torch.set_num_threads(1)
+    cfg = load_run_config(FsPath(__file__).parent / "configs" / "ppo.yaml", "residual")
+    train_env, eval_env = make_vec_envs(cfg, seed=0)
+    eval_env.close()
+    bridge = train_env.venv.venv  # VecNormalize -> VecMonitor -> SharedPolicyVecEnv
+    untimed = bridge.step_wait
+    env_time = [0.0]
 
-    class Timed(SharedPolicyVecEnv):
-        env_time = 0.0
+    def timed_step_wait():
+        start = time.perf_counter()
+        out = untimed()
+        env_time[0] += time.perf_counter() - start
+        return out
 
-        def step_wait(self):
-            start = time.perf_counter()
-            out = super().step_wait()
-            Timed.env_time += time.perf_counter() - start
-            return out
-
-    venv = Timed(16, seed=0, scenario="random")
+    bridge.step_wait = timed_step_wait
     model = PPO(
-        "MlpPolicy", venv, n_steps=128, batch_size=1024, n_epochs=5, device="cpu", verbose=0
+        cfg.get("policy", "MlpPolicy"),
+        train_env,
+        policy_kwargs=cfg.get("policy_kwargs"),
+        device="cpu",
+        seed=0,
+        verbose=0,
+        **resolve_schedules(cfg["hyperparams"]),
     )
     start = time.perf_counter()
     model.learn(total_timesteps)
     wall = time.perf_counter() - start
-    return {"env_share": Timed.env_time / wall, "ppo_steps_per_s": model.num_timesteps / wall}
+    return {
+        "env_share": env_time[0] / wall,
+        "ppo_steps_per_s": model.num_timesteps / wall,
+        "config": "training/configs/ppo.yaml [residual]",
+        "n_envs": cfg["n_envs"],
+    }
 
 
 def run(quick: bool, ppo: bool) -> dict[str, Any]:
@@ -190,7 +215,8 @@ def format_table(r: dict[str, Any]) -> str:
     if r["ppo"]:
         lines.append(f"| env share of SB3 PPO wall time | {100 * r['ppo']['env_share']:.1f} % |")
         rate = f(r["ppo"]["ppo_steps_per_s"])
-        lines.append(f"| SB3 PPO throughput (16 envs x 3 vessels) | {rate} vessel-steps/s |")
+        where = r["ppo"].get("config", "PPO")
+        lines.append(f"| SB3 PPO throughput ({where}) | {rate} vessel-steps/s |")
     return "\n".join(lines)
 
 

@@ -8,6 +8,9 @@ from typing import Any
 SECTION_KEYS = {"n_envs", "env", "policy", "policy_kwargs", "normalize", "hyperparams"}
 RUN_KEYS = {"algo", "action_mode", "seed"}
 NORMALIZE_KEYS = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon"}
+# Hyperparameters SB3 accepts as a schedule (a function of the remaining progress, 1 -> 0).
+SCHEDULE_KEYS = ("learning_rate", "clip_range")
+LINEAR_PREFIX = "lin_"
 
 
 class ConfigFileError(ValueError):
@@ -75,10 +78,53 @@ def validate_section(section: Any, where: str, mode: str | None) -> dict[str, An
     policy_kwargs = section.get("policy_kwargs", {})
     if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
         raise ConfigFileError(f"{where}: policy_kwargs must be a mapping")
+    for key in SCHEDULE_KEYS:
+        value = section["hyperparams"].get(key)
+        if isinstance(value, str):
+            _linear_start(value, f"{where}: hyperparams.{key}")
     out = dict(section)
     out["env"] = env
     out["n_envs"] = n_envs
     out.setdefault("normalize", {})
+    return out
+
+
+def _linear_start(text: str, where: str) -> float:
+    number = text[len(LINEAR_PREFIX) :] if text.startswith(LINEAR_PREFIX) else None
+    try:
+        start = float(number) if number is not None else float("nan")
+    except ValueError:
+        start = float("nan")
+    if not start > 0.0:
+        raise ConfigFileError(
+            f"{where}: {text!r} is neither a number nor '{LINEAR_PREFIX}<positive number>'"
+        )
+    return start
+
+
+class LinearSchedule:
+    """``start`` times the remaining progress (SB3 passes 1 at the start, 0 at the end)."""
+
+    def __init__(self, start: float) -> None:
+        self.start = start
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.start * progress_remaining
+
+    def __repr__(self) -> str:
+        return f"{LINEAR_PREFIX}{self.start:g}"
+
+
+def resolve_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+    """Hyperparameters with every ``lin_X`` string (rl-zoo's notation) made a linear schedule.
+
+    The decay runs over the ``total_timesteps`` of the ``learn`` call; the config keeps the
+    string, so a saved run config still reads as it was written.
+    """
+    out = dict(hyperparams)
+    for key in SCHEDULE_KEYS:
+        if isinstance(out.get(key), str):
+            out[key] = LinearSchedule(_linear_start(out[key], f"hyperparams.{key}"))
     return out
 
 

@@ -15,7 +15,7 @@ import time
 from pathlib import Path as FsPath
 from typing import Any
 
-from training.configs_io import ConfigFileError, load_run_config, save_yaml
+from training.configs_io import ConfigFileError, load_run_config, resolve_schedules, save_yaml
 
 ALGOS = ("ppo", "sac")
 MODES = ("residual", "full")
@@ -134,7 +134,7 @@ def train(args: argparse.Namespace) -> FsPath:
                 seed=seed,
                 device="cpu",
                 verbose=0,
-                **run_cfg["hyperparams"],
+                **resolve_schedules(run_cfg["hyperparams"]),
             )
         except (TypeError, ValueError) as exc:
             raise ConfigFileError(f"bad {algo} hyperparameters or policy settings: {exc}") from None

@@ -151,7 +151,7 @@ class FormationSim:
         if path.n_segments > seg.shape[1]:
             raise ValueError(f"path has {path.n_segments} segments; capacity is {seg.shape[1]}")
         seg[env] = 0.0
-        seg[env, : path.n_segments] = path.segments
+        seg[env, : path.n_segments] = path.table
         self.state.n_segments[env] = path.n_segments
         self.paths[env] = path
         if offsets is not None:

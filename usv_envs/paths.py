@@ -20,6 +20,25 @@ from numba import njit
 
 S0, LENGTH, X0, Y0, CHI0, KAPPA = range(6)
 SEGMENT_FIELDS = 6
+# The compiled functions read a segment *table*: the six fields, then cos(chi0) and
+# sin(chi0). On a line these are the whole tangent, so evaluating a line costs no
+# trigonometry (the kernel evaluates a path point five times per vessel and physics step).
+COS0, SIN0 = 6, 7
+TABLE_FIELDS = 8
+
+
+def segment_table(segments: np.ndarray) -> np.ndarray:
+    """(n, TABLE_FIELDS) table of (n, SEGMENT_FIELDS) segments: adds cos and sin of chi0.
+
+    ``math.cos``/``math.sin`` give the same numbers the compiled code's own calls would.
+    """
+    seg = np.asarray(segments, dtype=np.float64)
+    table = np.zeros((seg.shape[0], TABLE_FIELDS))
+    table[:, :SEGMENT_FIELDS] = seg
+    for j in range(seg.shape[0]):
+        table[j, COS0] = math.cos(seg[j, CHI0])
+        table[j, SIN0] = math.sin(seg[j, CHI0])
+    return table
 
 
 @njit(cache=True, inline="always")
@@ -42,18 +61,32 @@ def segment_index(seg: np.ndarray, nseg: int, s: float) -> int:
     return j
 
 
-@njit(cache=True)
-def path_point(seg: np.ndarray, nseg: int, s: float) -> tuple[float, float, float, float]:
-    """Position [m], tangent heading [rad] and signed curvature [1/m] at arc length s [m]."""
+@njit(cache=True, inline="always")
+def base_point(
+    seg: np.ndarray, nseg: int, s: float
+) -> tuple[float, float, float, float, float, float]:
+    """(x, y [m], chi [rad], kappa [1/m], cos chi, sin chi) of the base path at s [m]."""
     j = segment_index(seg, nseg, s)
     ds = s - seg[j, S0]
     chi0 = seg[j, CHI0]
     kappa = seg[j, KAPPA]
+    c0 = seg[j, COS0]
+    s0 = seg[j, SIN0]
     if kappa == 0.0:
-        return seg[j, X0] + ds * math.cos(chi0), seg[j, Y0] + ds * math.sin(chi0), chi0, 0.0
+        return seg[j, X0] + ds * c0, seg[j, Y0] + ds * s0, chi0, 0.0, c0, s0
     chi = chi0 + kappa * ds
-    x = seg[j, X0] + (math.sin(chi) - math.sin(chi0)) / kappa
-    y = seg[j, Y0] - (math.cos(chi) - math.cos(chi0)) / kappa
+    c = math.cos(chi)
+    sn = math.sin(chi)
+    return seg[j, X0] + (sn - s0) / kappa, seg[j, Y0] - (c - c0) / kappa, chi, kappa, c, sn
+
+
+@njit(cache=True)
+def path_point(seg: np.ndarray, nseg: int, s: float) -> tuple[float, float, float, float]:
+    """Position [m], tangent heading [rad] and signed curvature [1/m] at arc length s [m].
+
+    ``seg`` is a segment table (:func:`segment_table`).
+    """
+    x, y, chi, kappa, _, _ = base_point(seg, nseg, s)
     return x, y, chi, kappa
 
 
@@ -67,11 +100,9 @@ def offset_path_point(
     (ox, oy) [m]; 1: path-fixed offset (along, left) [m]. On a constant-curvature piece
     dchi/ds of the offset path equals the base curvature in both frames.
     """
-    x, y, chi, kappa = path_point(seg, nseg, s)
+    x, y, chi, kappa, c, sn = base_point(seg, nseg, s)
     if frame == 0:
         return x + ox, y + oy, chi, kappa, 1.0
-    c = math.cos(chi)
-    sn = math.sin(chi)
     px = x + ox * c - oy * sn
     py = y + ox * sn + oy * c
     along = 1.0 - oy * kappa  # tangent component of dp_i/ds
@@ -87,21 +118,7 @@ def offset_path_tangent(
     tangent of :func:`offset_path_point` without the tangent angle, so no atan2. The RK4
     stages need only these; the numbers are those of offset_path_point up to rounding.
     """
-    j = segment_index(seg, nseg, s)
-    ds = s - seg[j, S0]
-    chi0 = seg[j, CHI0]
-    kappa = seg[j, KAPPA]
-    if kappa == 0.0:
-        c = math.cos(chi0)
-        sn = math.sin(chi0)
-        x = seg[j, X0] + ds * c
-        y = seg[j, Y0] + ds * sn
-    else:
-        chi = chi0 + kappa * ds
-        c = math.cos(chi)
-        sn = math.sin(chi)
-        x = seg[j, X0] + (sn - math.sin(chi0)) / kappa
-        y = seg[j, Y0] - (c - math.cos(chi0)) / kappa
+    x, y, _, kappa, c, sn = base_point(seg, nseg, s)
     if frame == 0:
         return x + ox, y + oy, c, sn, 1.0
     along = 1.0 - oy * kappa
@@ -115,13 +132,11 @@ def offset_path_tangent(
 
 @njit(cache=True, inline="always")
 def offset_point(
-    x: float, y: float, chi: float, ox: float, oy: float, frame: int
+    x: float, y: float, c: float, sn: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float]:
-    """A base-path point (x, y [m], tangent chi [rad]) shifted by the offset (ox, oy) [m]."""
+    """A base-path point (x, y [m], tangent cos/sin c, sn) shifted by the offset (ox, oy) [m]."""
     if frame == 0:
         return x + ox, y + oy
-    c = math.cos(chi)
-    sn = math.sin(chi)
     return x + ox * c - oy * sn, y + ox * sn + oy * c
 
 
@@ -157,6 +172,8 @@ class Path:
             raise ValueError("every segment must have positive length")
         seg.setflags(write=False)
         self.segments = seg
+        self.table = segment_table(seg)  # what the compiled functions read
+        self.table.setflags(write=False)
         self.name = name
 
     @classmethod
@@ -180,8 +197,7 @@ class Path:
             if len(piece) > 2:
                 chi += float(piece[2])
             rows.append([s0, length, x, y, chi, kappa])
-            seg = np.array(rows[-1:])
-            x, y, chi, _ = path_point(seg, 1, s0 + length)
+            x, y, chi, _ = path_point(segment_table(np.array(rows[-1:])), 1, s0 + length)
             s0 += length
         return cls(np.array(rows), name=name)
 
@@ -210,7 +226,7 @@ class Path:
         out = np.empty((flat.shape[0], 5))
         frame_code = _frame_code(frame)
         _evaluate(
-            self.segments,
+            self.table,
             self.n_segments,
             flat,
             float(offset[0]),
@@ -371,7 +387,7 @@ def make_path(spec: str | Path | Sequence[Sequence[float]]) -> Path:
 def curvature_preview(seg, nseg, theta, lookahead, out):  # pragma: no cover - compiled
     """Base-path curvature [1/m] at theta + each look-ahead distance [m].
 
-    seg (B, S, 6), nseg (B,), theta (B, N), lookahead (L,) -> out (B, N, L).
+    seg (B, S, TABLE_FIELDS), nseg (B,), theta (B, N), lookahead (L,) -> out (B, N, L).
     """
     for b in range(theta.shape[0]):
         for i in range(theta.shape[1]):
@@ -385,7 +401,7 @@ def speed_factor_preview(
 ):  # pragma: no cover - compiled
     """|dp_i/ds| - 1 of each vessel's offset path at theta + each look-ahead distance [m].
 
-    seg (B, S, 6), nseg (B,), theta (B, N), offsets (B, N, 2) -> out (B, N, L). Positive on
+    seg (B, S, TABLE_FIELDS), nseg (B,), theta (B, N), offsets (B, N, 2) -> out (B, N, L). Positive on
     the outside of a turn: the vessel must run that much faster than its structure point.
     """
     for b in range(theta.shape[0]):

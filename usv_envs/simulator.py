@@ -30,7 +30,7 @@ from usv_envs.dynamics import body_acceleration
 from usv_envs.guidance import path_parameter_rate_body
 from usv_envs.observer import lumped_disturbance, observer_estimate, observer_rate
 from usv_envs.params import ControllerParams, VesselParams
-from usv_envs.paths import offset_path_point, offset_path_tangent, offset_point, path_point
+from usv_envs.paths import TABLE_FIELDS, base_point, offset_path_point, offset_path_tangent, offset_point
 from usv_envs.sea import sea_advance
 
 # Per-physics-step records (written at the start of each step).
@@ -139,7 +139,7 @@ class SimState(NamedTuple):
     energy: np.ndarray  # (B, N) int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt [s]
     ctrl: np.ndarray  # (B, N, N_CTRL) controller output at the current state
     record: np.ndarray  # (B, N, N_RECORD) records of the last physics step
-    segments: np.ndarray  # (B, S, 6) path segment tables (padded)
+    segments: np.ndarray  # (B, S, TABLE_FIELDS) path segment tables (padded; paths.segment_table)
     n_segments: np.ndarray  # (B,) int64
     offsets: np.ndarray  # (B, N, 2) formation offsets [m]
 
@@ -157,7 +157,7 @@ class SimState(NamedTuple):
             energy=np.zeros((b, n)),
             ctrl=np.zeros((b, n, N_CTRL)),
             record=np.zeros((b, n, N_RECORD)),
-            segments=np.zeros((b, max_segments, 6)),
+            segments=np.zeros((b, max_segments, TABLE_FIELDS)),
             n_segments=np.ones(b, dtype=np.int64),
             offsets=np.zeros((b, n, 2)),
         )
@@ -210,7 +210,7 @@ def _evaluate_env(
     theta_dot_0 = 0.0
     # The leader's base-path point: every structure point P_d(theta_0) + L_i is an offset of it.
     seg_b = seg[b]  # one view per call, not one per use (each is a refcount pair)
-    bx, by, bchi, _ = path_point(seg_b, nseg[b], theta_0)
+    bx, by, _, _, bc, bs = base_point(seg_b, nseg[b], theta_0)
     for i in range(n):
         ox, oy = offsets[b, i, 0], offsets[b, i, 1]
         x_d, y_d, chi_d, kappa, sf = offset_path_point(
@@ -245,7 +245,7 @@ def _evaluate_env(
         if i == 0:
             theta_dot_0 = ctrl[b, 0, THETA_DOT]
         # Formation error against the leader's virtual-structure point P_d(theta_0) + L_i.
-        px, py = offset_point(bx, by, bchi, ox, oy, frame)
+        px, py = offset_point(bx, by, bc, bs, ox, oy, frame)
         ctrl[b, i, FORM_X] = st_eta[b, i, 0] - px
         ctrl[b, i, FORM_Y] = st_eta[b, i, 1] - py
 
