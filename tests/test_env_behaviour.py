@@ -222,8 +222,11 @@ def test_constant_residual_thrust_does_not_spoil_path_following():
     assert errors[-0.8] < 2 * errors[0.0] + 0.05
 
 
-def test_coordination_observations_match_the_path_parameters_and_offset_paths():
-    env = formation_v0.parallel_env(scenario="random", observe_coordination=True)
+@pytest.mark.parametrize("error_scale", [None, 5.0])
+def test_coordination_observations_match_the_path_parameters_and_offset_paths(error_scale):
+    extra = {} if error_scale is None else {"error_obs_scale": error_scale}
+    scale = error_scale or 50.0
+    env = formation_v0.parallel_env(scenario="random", observe_coordination=True, **extra)
     names = env.unwrapped.observation_names
     obs, _ = env.reset(seed=5)
     for _ in range(100):  # into the first corner
@@ -234,8 +237,12 @@ def test_coordination_observations_match_the_path_parameters_and_offset_paths():
     lookahead = env.unwrapped.cfg.lookahead
     for i, agent in enumerate(env.possible_agents):
         o = dict(zip(names, obs[agent].tolist(), strict=True))
-        assert o["path_lag_to_leader"] == pytest.approx((theta[0] - theta[i]) / 50.0, abs=1e-6)
-        assert o["path_lag_to_team"] == pytest.approx((theta.mean() - theta[i]) / 50.0, abs=1e-6)
+        lag_leader = np.clip((theta[0] - theta[i]) / scale, -10, 10)
+        lag_team = np.clip((theta.mean() - theta[i]) / scale, -10, 10)
+        assert o["path_lag_to_leader"] == pytest.approx(lag_leader, abs=1e-6)
+        assert o["path_lag_to_team"] == pytest.approx(lag_team, abs=1e-6)
+        y_e = env.unwrapped.sim.ctrl("y_e")[0, i]
+        assert o["cross_track"] == pytest.approx(np.clip(y_e / scale, -10, 10), abs=1e-6)
         rate = env.unwrapped.sim.ctrl("theta_dot")[0, 0] / 8.0
         assert o["leader_path_rate"] == pytest.approx(rate, abs=1e-6)
         ev = path.evaluate(theta[i] + np.asarray(lookahead), st.offsets[0, i], "path")

@@ -58,13 +58,15 @@ def test_cli_smoke_trains(tmp_path, algo, mode):
         assert (out / name).is_file(), name
     assert (out / "tb").is_dir()
     if algo == "ppo" and mode == "residual":
-        # --resume continues the step count
+        # --resume continues the step count; --learning-rate fine-tunes at another rate
         proc = _cli(
             "train",
             "--resume",
             str(out),
             "--total-timesteps",
             "200",
+            "--learning-rate",
+            "2e-5",
             "--no-progress",
             "--eval-freq",
             "1000",
@@ -74,6 +76,11 @@ def test_cli_smoke_trains(tmp_path, algo, mode):
 
         log = yaml.safe_load((out / "train_log.yaml").read_text())
         assert len(log) == 2 and log[1]["timesteps"] > log[0]["timesteps"] >= 300
+        assert log[1]["learning_rate"] == 2e-5
+        from stable_baselines3 import PPO
+
+        model = PPO.load(out / "model.zip", device="cpu")
+        assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(2e-5)
         # evaluate runs on the saved run
         proc = _cli(
             "evaluate",
@@ -115,6 +122,8 @@ def test_cli_smoke_trains(tmp_path, algo, mode):
         (["evaluate", "--policy", "/nonexistent/model.zip"], "no model.zip"),
         (["evaluate", "--policy", "pretrained:nope"], "no pretrained model 'nope'"),
         (["evaluate", "--seeds", "1,x"], "comma-separated integers"),
+        (["train", "--learning-rate", "fast"], "'lin_<positive number>'"),
+        (["train", "--learning-rate", "-1"], "--learning-rate must be positive"),
     ],
 )
 def test_bad_cli_input_is_a_clear_error(argv, message):
@@ -165,9 +174,9 @@ def test_linear_schedules_decay_over_the_learn_call(tmp_path):
 
     path = tmp_path / "ppo.yaml"
     path.write_text(
-        SMALL["ppo"].join(["residual:\n", ""]).replace(
-            "n_epochs: 1}", "n_epochs: 1, learning_rate: lin_1e-3, clip_range: lin_0.2}"
-        )
+        SMALL["ppo"]
+        .join(["residual:\n", ""])
+        .replace("n_epochs: 1}", "n_epochs: 1, learning_rate: lin_1e-3, clip_range: lin_0.2}")
     )
     cfg = load_run_config(path, "residual")
     assert cfg["hyperparams"]["learning_rate"] == "lin_1e-3"  # the saved config keeps the text

@@ -107,6 +107,7 @@ def test_seed_list_and_rng_independence():
 def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels, coordination):
     kwargs = {
         "observe_coordination": coordination,
+        "error_obs_scale": 5.0 if coordination else 50.0,
         "scenario": "random",
         "action_mode": mode,
         "n_vessels": n_vessels,

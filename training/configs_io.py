@@ -115,6 +115,18 @@ class LinearSchedule:
         return f"{LINEAR_PREFIX}{self.start:g}"
 
 
+def parse_rate(text: str) -> float | str:
+    """A learning rate given on the command line: a positive number, or ``lin_X``."""
+    try:
+        value = float(text)
+    except ValueError:
+        _linear_start(text, "--learning-rate")
+        return text
+    if not value > 0.0:
+        raise ConfigFileError(f"--learning-rate must be positive, got {text}")
+    return value
+
+
 def resolve_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
     """Hyperparameters with every ``lin_X`` string (rl-zoo's notation) made a linear schedule.
 

@@ -15,7 +15,13 @@ import time
 from pathlib import Path as FsPath
 from typing import Any
 
-from training.configs_io import ConfigFileError, load_run_config, resolve_schedules, save_yaml
+from training.configs_io import (
+    ConfigFileError,
+    load_run_config,
+    parse_rate,
+    resolve_schedules,
+    save_yaml,
+)
 
 ALGOS = ("ppo", "sac")
 MODES = ("residual", "full")
@@ -56,6 +62,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--checkpoint-freq", type=int, default=250_000, help="vessel-steps between checkpoints"
     )
+    parser.add_argument(
+        "--learning-rate",
+        default=None,
+        help="override the config's learning rate: a number or lin_X (linear decay from X to "
+        "0 over this call); with --resume it applies to the continued part (fine-tuning)",
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -68,6 +80,11 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
         parser.error("--n-envs must be >= 1")
     if args.resume is not None and not (args.resume / "model.zip").is_file():
         parser.error(f"--resume {args.resume}: no model.zip there")
+    if args.learning_rate is not None:
+        try:
+            args.learning_rate = parse_rate(args.learning_rate)
+        except ConfigFileError as exc:
+            parser.error(str(exc))
 
 
 def make_vec_envs(run_cfg: dict[str, Any], seed: int, n_envs: int | None = None):
@@ -115,6 +132,8 @@ def train(args: argparse.Namespace) -> FsPath:
         run_cfg.update(algo=algo, action_mode=args.action_mode, seed=args.seed)
         if args.n_envs is not None:
             run_cfg["n_envs"] = args.n_envs
+        if args.learning_rate is not None:
+            run_cfg["hyperparams"]["learning_rate"] = args.learning_rate
         out = args.out or FsPath("runs") / f"{algo}_{args.action_mode}_{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
     seed = int(run_cfg["seed"])
@@ -124,6 +143,11 @@ def train(args: argparse.Namespace) -> FsPath:
         train_env = VecNormalize.load(str(out / "vecnormalize.pkl"), train_env.venv)
         model = cls.load(out / "model.zip", env=train_env, device="cpu")
         done_before = model.num_timesteps
+        if args.learning_rate is not None:
+            model.learning_rate = resolve_schedules({"learning_rate": args.learning_rate})[
+                "learning_rate"
+            ]
+            model._setup_lr_schedule()
     else:
         try:
             model = cls(
@@ -181,6 +205,8 @@ def train(args: argparse.Namespace) -> FsPath:
         "wall_time_s": round(wall, 1),
         "interrupted": interrupted,
     }
+    if args.learning_rate is not None:
+        log["learning_rate"] = args.learning_rate
     save_yaml(out / "train_log.yaml", log, append=True)
     what = "interrupted; saved" if interrupted else "saved"
     print(

@@ -30,7 +30,13 @@ from usv_envs.dynamics import body_acceleration
 from usv_envs.guidance import path_parameter_rate_body
 from usv_envs.observer import lumped_disturbance, observer_estimate, observer_rate
 from usv_envs.params import ControllerParams, VesselParams
-from usv_envs.paths import TABLE_FIELDS, base_point, offset_path_point, offset_path_tangent, offset_point
+from usv_envs.paths import (
+    TABLE_FIELDS,
+    base_point,
+    offset_path_point,
+    offset_path_tangent,
+    offset_point,
+)
 from usv_envs.sea import sea_advance
 
 # Per-physics-step records (written at the start of each step).

@@ -67,6 +67,7 @@ class EnvConfig:
     termination_penalty: float = 50.0
     observe_disturbance_estimate: bool = False
     observe_coordination: bool = False  # path-parameter lags, leader rate, speed factors
+    error_obs_scale: float = 50.0  # [m] divides path/formation errors and lags in observations
     lookahead: tuple[float, ...] = (0.0, 25.0, 50.0, 100.0, 200.0)  # curvature preview [m]
     random_legs: tuple[int, int] = (3, 5)
     random_leg_length: tuple[float, float] = (300.0, 700.0)  # [m]
@@ -204,7 +205,14 @@ class EnvConfig:
             number(name, 0.0)
         for name in ("termination_penalty",):
             number(name, 0.0)
-        for name in ("mass_factor", "damping_factor", "max_thrust", "max_torque", "dt"):
+        for name in (
+            "mass_factor",
+            "damping_factor",
+            "max_thrust",
+            "max_torque",
+            "dt",
+            "error_obs_scale",
+        ):
             number(name, 0.0, strict=True)
         scale = self.residual_scale
         pair = scale if isinstance(scale, list | tuple) else (scale,)

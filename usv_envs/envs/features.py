@@ -13,7 +13,7 @@ from usv_envs.formation_sim import FormationSim
 from usv_envs.paths import curvature_preview, speed_factor_preview
 
 # Normalisation scales (documented in the env docstring).
-POS_SCALE = 50.0  # path and formation errors [m]
+POS_SCALE = 50.0  # path and formation errors [m] (default of the error_obs_scale option)
 NBR_POS_SCALE = 200.0  # neighbour relative positions [m]
 NBR_VEL_SCALE = 5.0  # neighbour relative velocities [m/s]
 U_SCALE = 8.0  # surge [m/s]
@@ -111,7 +111,7 @@ class Features:
         self._vessel = np.zeros(n_envs, np.int64)
         self._scales = np.array(
             [
-                POS_SCALE,
+                cfg.error_obs_scale,
                 NBR_POS_SCALE,
                 NBR_VEL_SCALE,
                 U_SCALE,
@@ -205,14 +205,15 @@ class Features:
     def observations(self, sim: FormationSim, last_action: np.ndarray) -> np.ndarray:
         """(B, N, obs_dim) float32 observations; non-finite values become 0, all clipped."""
         cfg = self.cfg
+        pos_scale = cfg.error_obs_scale
         st = sim.state
         psi = st.eta[..., 2]
         cos_p, sin_p = np.cos(psi), np.sin(psi)
         u, v, r = st.nu[..., 0], st.nu[..., 1], st.nu[..., 2]
         heading_to_path = psi - sim.ctrl("chi_d")
         parts = [
-            sim.ctrl("y_e")[..., None] / POS_SCALE,
-            sim.ctrl("x_e")[..., None] / POS_SCALE,
+            sim.ctrl("y_e")[..., None] / pos_scale,
+            sim.ctrl("x_e")[..., None] / pos_scale,
             np.sin(sim.ctrl("psi_t"))[..., None],
             np.cos(sim.ctrl("psi_t"))[..., None],
             np.sin(heading_to_path)[..., None],
@@ -225,11 +226,11 @@ class Features:
         curvature_preview(st.segments, st.n_segments, st.theta, self._lookahead, self._kappa)
         parts.append(self._kappa * KAPPA_SCALE)
         fx, fy = sim.ctrl("form_x"), sim.ctrl("form_y")
-        parts.append(np.stack([cos_p * fx + sin_p * fy, -sin_p * fx + cos_p * fy], -1) / POS_SCALE)
+        parts.append(np.stack([cos_p * fx + sin_p * fy, -sin_p * fx + cos_p * fy], -1) / pos_scale)
         if cfg.observe_coordination:
             theta = st.theta
-            lag_leader = (theta[:, :1] - theta) / POS_SCALE
-            lag_team = (theta.mean(axis=1, keepdims=True) - theta) / POS_SCALE
+            lag_leader = (theta[:, :1] - theta) / pos_scale
+            lag_team = (theta.mean(axis=1, keepdims=True) - theta) / pos_scale
             leader_rate = np.broadcast_to(sim.ctrl("theta_dot")[:, :1], theta.shape) / U_SCALE
             parts.append(np.stack([lag_leader, lag_team, leader_rate], -1))
             speed_factor_preview(

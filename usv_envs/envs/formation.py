@@ -60,15 +60,15 @@ class FormationParallelEnv(ParallelEnv):
 
     | entries | meaning | scale |
     |---|---|---|
-    | cross_track, along_track | y_e, x_e on the vessel's own offset path | / 50 m |
+    | cross_track, along_track | y_e, x_e on the vessel's own offset path | / E |
     | sin/cos_heading_error | psi - psi_d (LOS desired heading) | - |
     | sin/cos_heading_to_path | psi - chi_d (path tangent) | - |
     | surge_error | u - u_d | / 2 m/s |
     | surge, sway, yaw_rate | u, v, r | / 8 m/s, 2 m/s, 0.5 rad/s |
     | curvature_{d}m | curvature at theta + d, each d in ``lookahead`` | x 200 m |
-    | formation_error_fwd/left | offset from the leader's structure point | / 50 m |
+    | formation_error_fwd/left | offset from the leader's structure point | / E |
     | path_lag_to_leader, path_lag_to_team | theta_0 - theta_i, mean(theta) - theta_i (if
-      ``observe_coordination``) | / 50 m |
+      ``observe_coordination``) | / E |
     | leader_path_rate | theta_dot_0 (if ``observe_coordination``) | / 8 m/s |
     | speed_factor_{d}m | abs(dp_i/ds) - 1 of the own offset path at theta + d (if
       ``observe_coordination``): how much faster than the structure point to run | - |
@@ -77,6 +77,9 @@ class FormationParallelEnv(ParallelEnv):
     | last_thrust, last_torque | the previous action | - |
     | disturbance_estimate_u/v/r | observer estimate (if observed) | / 1, 1, 10 kN(m) |
     | reference_thrust/torque | tau_ref / limits (residual mode only) | - |
+
+    E is ``error_obs_scale`` (50 m by default; a smaller one resolves sub-metre errors
+    better, at the cost of saturating at 10 E).
 
     ``state()`` concatenates all agents' observations and the elapsed episode fraction, for
     centralised critics (``state_space``).
@@ -128,7 +131,7 @@ class FormationParallelEnv(ParallelEnv):
     ``max_thrust`` (7000 N), ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``,
     ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
     ``termination_penalty``, ``observe_disturbance_estimate``, ``observe_coordination``,
-    ``lookahead``, ``random_*``
+    ``error_obs_scale``, ``lookahead``, ``random_*``
     ranges, ``render_mode`` (human | rgb_array), ``backend`` (numba | numpy reference).
     See ``usv_envs.envs.config.EnvConfig``.
 
