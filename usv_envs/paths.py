@@ -401,8 +401,9 @@ def speed_factor_preview(
 ):  # pragma: no cover - compiled
     """|dp_i/ds| - 1 of each vessel's offset path at theta + each look-ahead distance [m].
 
-    seg (B, S, TABLE_FIELDS), nseg (B,), theta (B, N), offsets (B, N, 2) -> out (B, N, L). Positive on
-    the outside of a turn: the vessel must run that much faster than its structure point.
+    seg (B, S, TABLE_FIELDS), nseg (B,), theta (B, N), offsets (B, N, 2) -> out (B, N, L).
+    Positive on the outside of a turn: the vessel must run that much faster than its
+    structure point.
     """
     for b in range(theta.shape[0]):
         for i in range(theta.shape[1]):
