@@ -24,10 +24,12 @@ def test_bench_table_lists_every_measurement():
         "ratio_parallel_full_to_mpe2": None,
         "ratio_parallel_full_to_pendulum": 0.5,
         "ppo": {"env_share": 0.25, "ppo_steps_per_s": 7.0},
+        "ppo_threaded": {"env_share": 0.125, "ppo_steps_per_s": 8.0, "num_threads": 2},
     }
     table = bench.format_table(result)
     assert "| ParallelEnv, 3 vessels, residual mode | 2 env steps/s |" in table
     assert "2 numba threads" in table and "25.0 %" in table and "0.50x" in table
+    assert "envs on 2 numba threads: env share | 12.5 % (8 vessel-steps/s)" in table
 
 
 def test_ppo_share_runs_the_shipped_residual_config():

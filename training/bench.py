@@ -94,14 +94,15 @@ def bench_pendulum(n_calls: int) -> float | None:
     return _rate(lambda k: env.step(actions[k & 63]), n_calls)
 
 
-def bench_ppo_share(total_timesteps: int) -> dict[str, Any] | None:
+def bench_ppo_share(total_timesteps: int, num_threads: int = 1) -> dict[str, Any] | None:
     """Env share of wall time in SB3 PPO training with the shipped residual configuration.
 
     The run is what ``usv-envs train --algo ppo --action-mode residual`` builds (the
     ``training/configs/ppo.yaml`` section: VecNormalize over the shared-policy bridge, the
     same env options and PPO hyperparameters), without its evaluation and checkpoint
     callbacks. "Env" is the bridge's ``step_wait`` (vector env, auto-reset and SB3 info
-    lists); SB3's own wrappers count as training.
+    lists); SB3's own wrappers count as training. ``num_threads`` > 1 steps the envs on
+    that many numba threads (torch keeps one; the two alternate, they do not overlap).
     """
     try:
         import torch
@@ -115,6 +116,7 @@ def bench_ppo_share(total_timesteps: int) -> dict[str, Any] | None:
 
     torch.set_num_threads(1)
     cfg = load_run_config(FsPath(__file__).parent / "configs" / "ppo.yaml", "residual")
+    cfg["env"]["num_threads"] = num_threads
     train_env, eval_env = make_vec_envs(cfg, seed=0)
     eval_env.close()
     bridge = train_env.venv.venv  # VecNormalize -> VecMonitor -> SharedPolicyVecEnv
@@ -145,6 +147,7 @@ def bench_ppo_share(total_timesteps: int) -> dict[str, Any] | None:
         "ppo_steps_per_s": model.num_timesteps / wall,
         "config": "training/configs/ppo.yaml [residual]",
         "n_envs": cfg["n_envs"],
+        "num_threads": num_threads,
     }
 
 
@@ -181,7 +184,10 @@ def run(quick: bool, ppo: bool) -> dict[str, Any]:
     ours = result["parallel_env_steps_per_s"]
     result["ratio_parallel_full_to_mpe2"] = ours["full"] / mpe if mpe else None
     result["ratio_parallel_full_to_pendulum"] = ours["full"] / pendulum if pendulum else None
-    result["ppo"] = bench_ppo_share(int(100_000 * scale)) if ppo else None
+    result["ppo"] = bench_ppo_share(int(200_000 * scale)) if ppo else None
+    result["ppo_threaded"] = (
+        bench_ppo_share(int(200_000 * scale), num_threads=threads) if ppo and threads > 1 else None
+    )
     return result
 
 
@@ -217,6 +223,12 @@ def format_table(r: dict[str, Any]) -> str:
         rate = f(r["ppo"]["ppo_steps_per_s"])
         where = r["ppo"].get("config", "PPO")
         lines.append(f"| SB3 PPO throughput ({where}) | {rate} vessel-steps/s |")
+    if r.get("ppo_threaded"):
+        t = r["ppo_threaded"]
+        lines.append(
+            f"| same, envs on {t['num_threads']} numba threads: env share | "
+            f"{100 * t['env_share']:.1f} % ({f(t['ppo_steps_per_s'])} vessel-steps/s) |"
+        )
     return "\n".join(lines)
 
 

@@ -14,6 +14,7 @@ residual:
     w_effort: 0.0  # with it the agent learned to save energy by slowing everyone down
     w_action_rate: 2.0  # bang-bang thrust shakes the heading loop (seen in training)
     observe_coordination: true  # path lags and speed factors: what the sync law uses
+    error_obs_scale: 5.0  # errors and lags / 5 m (50 m: 0.63 m on validation, 5 m: 0.49 m)
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [64, 64]

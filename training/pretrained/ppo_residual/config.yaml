@@ -11,6 +11,7 @@ env:
   w_progress: 1.0
   w_effort: 0.0
   w_action_rate: 2.0
+  error_obs_scale: 5.0
   observe_coordination: true
 policy: MlpPolicy
 policy_kwargs:
