@@ -41,12 +41,20 @@ _XE, _YE, _PSIT, _FX, _FY = C["x_e"], C["y_e"], C["psi_t"], C["form_x"], C["form
 
 
 @njit(cache=True)
-def gather_info(time, ctrl, nu, energy, terms, n_terms, out):  # pragma: no cover - compiled
+def gather_info(
+    time, ctrl, nu, energy, record, terms, n_terms, out, out_vec
+):  # pragma: no cover - compiled
     """out (B, N, len(INFO_SCALARS) + n_terms): the scalars, then the first n_terms columns
-    of terms (B, N, T) (n_terms = 0 at reset, when there are no rewards yet)."""
+    of terms (B, N, T) (n_terms = 0 at reset, when there are no rewards yet); out_vec
+    (B, N, N_RECORD + 2): the records, then the reference input."""
     k0 = len(INFO_SCALARS)
+    n_rec = record.shape[2]
     for b in range(ctrl.shape[0]):
         for i in range(ctrl.shape[1]):
+            for k in range(n_rec):
+                out_vec[b, i, k] = record[b, i, k]
+            out_vec[b, i, n_rec] = ctrl[b, i, 0]
+            out_vec[b, i, n_rec + 1] = ctrl[b, i, 1]
             o = out[b, i]
             o[0] = time[b]
             o[1] = ctrl[b, i, _YE]
@@ -64,6 +72,7 @@ class InfoGatherer:
 
     def __init__(self, n_envs: int, n_vessels: int) -> None:
         self._buf = np.zeros((n_envs, n_vessels, len(INFO_KEYS)))
+        self._vec = np.zeros((n_envs, n_vessels, N_RECORD + 2))
         self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
 
     def gather(self, state, terms: np.ndarray | None) -> tuple[np.ndarray, tuple, np.ndarray]:
@@ -76,6 +85,15 @@ class InfoGatherer:
         """
         n_terms = 0 if terms is None else len(REWARD_TERMS)
         terms = self._no_terms if terms is None else terms
-        gather_info(state.time, state.ctrl, state.nu, state.energy, terms, n_terms, self._buf)
-        vectors = np.concatenate([state.record, state.ctrl[..., 0:2]], axis=-1)
-        return self._buf, INFO_KEYS if n_terms else INFO_SCALARS, vectors
+        gather_info(
+            state.time,
+            state.ctrl,
+            state.nu,
+            state.energy,
+            state.record,
+            terms,
+            n_terms,
+            self._buf,
+            self._vec,
+        )
+        return self._buf, INFO_KEYS if n_terms else INFO_SCALARS, self._vec.copy()
