@@ -161,3 +161,17 @@ def test_wrap_fast_path_agrees_with_the_modulo_form():
     for a in np.linspace(-20.0, 20.0, 4001):
         assert wrap(a) == pytest.approx((a + math.pi) % (2 * math.pi) - math.pi, abs=1e-12)
         assert -math.pi <= wrap(a) < math.pi
+
+
+@pytest.mark.parametrize("frame", [0, 1])
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.0, 100.0), (0.0, -150.0), (40.0, -60.0)])
+def test_trig_free_curvature_and_speed_factor_equal_the_full_evaluation(frame, offset):
+    """The observation kernel reads only curvature and |dp/ds|: the same numbers, exactly."""
+    from usv_envs.paths import curvature_at, offset_path_point, offset_speed_factor, path_point
+
+    p = waypoint_path([[0, 0], [500, 0], [500, 400], [0, 900]], 120)
+    ox, oy = offset
+    for s in np.linspace(-50.0, p.length + 50.0, 157):
+        assert curvature_at(p.table, p.n_segments, s) == path_point(p.table, p.n_segments, s)[3]
+        full = offset_path_point(p.table, p.n_segments, s, ox, oy, frame)[4]
+        assert offset_speed_factor(p.table, p.n_segments, s, ox, oy, frame) == full

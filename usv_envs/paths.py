@@ -62,6 +62,25 @@ def segment_index(seg: np.ndarray, nseg: int, s: float) -> int:
 
 
 @njit(cache=True, inline="always")
+def curvature_at(seg: np.ndarray, nseg: int, s: float) -> float:
+    """Signed base-path curvature at s [1/m] (path_point's last entry, without the point)."""
+    kappa = seg[segment_index(seg, nseg, s), KAPPA]
+    return kappa if kappa != 0.0 else 0.0  # +0.0 on lines, as path_point gives
+
+
+@njit(cache=True, inline="always")
+def offset_speed_factor(
+    seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
+) -> float:
+    """|dp_i/ds| of the offset path at s (offset_path_point's last entry, without the point:
+    no trigonometry). 1 for earth-frame offsets."""
+    if frame == 0:
+        return 1.0
+    kappa = curvature_at(seg, nseg, s)
+    return math.hypot(1.0 - oy * kappa, ox * kappa)
+
+
+@njit(cache=True, inline="always")
 def base_point(
     seg: np.ndarray, nseg: int, s: float
 ) -> tuple[float, float, float, float, float, float]:
@@ -392,7 +411,7 @@ def curvature_preview(seg, nseg, theta, lookahead, out):  # pragma: no cover - c
     for b in range(theta.shape[0]):
         for i in range(theta.shape[1]):
             for k in range(lookahead.shape[0]):
-                out[b, i, k] = path_point(seg[b], nseg[b], theta[b, i] + lookahead[k])[3]
+                out[b, i, k] = curvature_at(seg[b], nseg[b], theta[b, i] + lookahead[k])
 
 
 @njit(cache=True)
@@ -410,4 +429,4 @@ def speed_factor_preview(
             ox, oy = offsets[b, i, 0], offsets[b, i, 1]
             for k in range(lookahead.shape[0]):
                 s = theta[b, i] + lookahead[k]
-                out[b, i, k] = offset_path_point(seg[b], nseg[b], s, ox, oy, frame)[4] - 1.0
+                out[b, i, k] = offset_speed_factor(seg[b], nseg[b], s, ox, oy, frame) - 1.0

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from usv_envs.control import C
-from usv_envs.paths import offset_path_point, path_point
+from usv_envs.paths import curvature_at, offset_speed_factor
 
 _XE, _YE, _PSIT, _UD, _CHID = C["x_e"], C["y_e"], C["psi_t"], C["u_d"], C["chi_d"]
 _FX, _FY, _HU, _TD = C["form_x"], C["form_y"], C["tau_hat_u"], C["theta_dot"]
@@ -71,7 +72,14 @@ def compute_features(
     n_envs, n = eta.shape[0], eta.shape[1]
     lim = scales[11]
     n_terms = terms.shape[2] - 1
+    cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
+    sin_psi = np.empty(n)
     for b in range(n_envs):
+        seg_b = seg[b]  # one view per env, not one per use
+        nseg_b = nseg[b]
+        for i in range(n):
+            cos_psi[i] = math.cos(eta[b, i, 2])
+            sin_psi[i] = math.sin(eta[b, i, 2])
         # Termination first: the termination and alive terms need it.
         code = 0
         who = -1
@@ -109,8 +117,8 @@ def compute_features(
         theta_mean /= n
         for i in range(n):
             psi = eta[b, i, 2]
-            cp = math.cos(psi)
-            sp = math.sin(psi)
+            cp = cos_psi[i]
+            sp = sin_psi[i]
             u, v, r = nu[b, i, 0], nu[b, i, 1], nu[b, i, 2]
             o = obs[b, i]
             k = 0
@@ -127,7 +135,7 @@ def compute_features(
             o[k + 9] = _clipped(r / scales[5], lim)
             k = 10
             for m in range(lookahead.shape[0]):
-                kappa = path_point(seg[b], nseg[b], theta[b, i] + lookahead[m])[3]
+                kappa = curvature_at(seg_b, nseg_b, theta[b, i] + lookahead[m])
                 o[k] = _clipped(kappa * scales[7], lim)
                 k += 1
             fx, fy = ctrl[b, i, _FX], ctrl[b, i, _FY]
@@ -142,7 +150,7 @@ def compute_features(
                 ox, oy = offsets[b, i, 0], offsets[b, i, 1]
                 for m in range(lookahead.shape[0]):
                     s = theta[b, i] + lookahead[m]
-                    sf = offset_path_point(seg[b], nseg[b], s, ox, oy, frame)[4]
+                    sf = offset_speed_factor(seg_b, nseg_b, s, ox, oy, frame)
                     o[k] = _clipped(sf - 1.0, lim)
                     k += 1
             vx_i = u * cp - v * sp
@@ -152,8 +160,8 @@ def compute_features(
                     continue
                 dx = eta[b, j, 0] - eta[b, i, 0]
                 dy = eta[b, j, 1] - eta[b, i, 1]
-                cj = math.cos(eta[b, j, 2])
-                sj = math.sin(eta[b, j, 2])
+                cj = cos_psi[j]
+                sj = sin_psi[j]
                 dvx = nu[b, j, 0] * cj - nu[b, j, 1] * sj - vx_i
                 dvy = nu[b, j, 0] * sj + nu[b, j, 1] * cj - vy_i
                 o[k] = _clipped((cp * dx + sp * dy) / scales[1], lim)
