@@ -12,8 +12,8 @@ from usv_envs.envs.config import EnvConfig
 from usv_envs.formation_sim import FormationSim
 from usv_envs.paths import curvature_preview, speed_factor_preview
 
-# Normalisation scales (documented in the env docstring).
-POS_SCALE = 50.0  # path and formation errors [m] (default of the error_obs_scale option)
+# Normalisation scales (documented in the env docstring); path and formation errors use the
+# error_obs_scale option.
 NBR_POS_SCALE = 200.0  # neighbour relative positions [m]
 NBR_VEL_SCALE = 5.0  # neighbour relative velocities [m/s]
 U_SCALE = 8.0  # surge [m/s]
