@@ -127,6 +127,13 @@ def parse_rate(text: str) -> float | str:
     return value
 
 
+def as_schedule(value: float | str) -> float | LinearSchedule:
+    """A rate as SB3 takes it: a number stays, ``lin_X`` becomes a linear schedule."""
+    if isinstance(value, str):
+        return LinearSchedule(_linear_start(value, "schedule"))
+    return value
+
+
 def resolve_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
     """Hyperparameters with every ``lin_X`` string (rl-zoo's notation) made a linear schedule.
 
@@ -135,8 +142,8 @@ def resolve_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
     """
     out = dict(hyperparams)
     for key in SCHEDULE_KEYS:
-        if isinstance(out.get(key), str):
-            out[key] = LinearSchedule(_linear_start(out[key], f"hyperparams.{key}"))
+        if key in out:
+            out[key] = as_schedule(out[key])
     return out
 
 

@@ -17,6 +17,7 @@ from typing import Any
 
 from training.configs_io import (
     ConfigFileError,
+    as_schedule,
     load_run_config,
     parse_rate,
     resolve_schedules,
@@ -144,9 +145,7 @@ def train(args: argparse.Namespace) -> FsPath:
         model = cls.load(out / "model.zip", env=train_env, device="cpu")
         done_before = model.num_timesteps
         if args.learning_rate is not None:
-            model.learning_rate = resolve_schedules({"learning_rate": args.learning_rate})[
-                "learning_rate"
-            ]
+            model.learning_rate = as_schedule(args.learning_rate)
             model._setup_lr_schedule()
     else:
         try:
