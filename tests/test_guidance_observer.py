@@ -89,3 +89,57 @@ def test_path_parameter_rate_from_body_velocities_matches_eq_6():
         rel = psi - chi_d
         got = path_parameter_rate_body(u, v, math.cos(rel), math.sin(rel), x_e, 0.5, sf)
         assert got == pytest.approx(expected, abs=1e-9)
+
+
+@pytest.mark.parametrize("scenario", ["paper", "random"])  # earth- and path-frame offsets
+def test_controller_outputs_and_cached_geometry_describe_the_current_state(scenario):
+    """After any step, ctrl and the kernel's geometry cache (what the next RK4 step starts
+    from) equal a direct evaluation of the laws' definitions at the current state."""
+    from usv_envs import FormationVectorEnv
+    from usv_envs.control import C
+    from usv_envs.paths import base_point, offset_path_point, offset_path_tangent, offset_point
+
+    venv = FormationVectorEnv(4, scenario=scenario, action_mode="residual")
+    venv.reset(seed=11)
+    actions = np.random.default_rng(0).uniform(-1, 1, (40, 4, 3, 2))
+    for a in actions:
+        venv.step(a)
+    st, g = venv.sim.state, venv.sim.config.gains
+    for b in range(4):
+        seg, nseg = st.segments[b], int(st.n_segments[b])
+        bx, by, _, _, bc, bs = base_point(seg, nseg, st.theta[b, 0])
+        for i in range(3):
+            (x, y, psi), (u, v, _) = st.eta[b, i], st.nu[b, i]
+            point = (seg, nseg, st.theta[b, i], *st.offsets[b, i], g.offset_frame)
+            xd, yd, cd, sd, sf = offset_path_tangent(*point)
+            assert list(st.kin[b, i]) == [math.cos(psi), math.sin(psi), xd, yd, cd, sd, sf]
+            _, _, chi_d, _, _ = offset_path_point(*point)
+            ctrl = st.ctrl[b, i]
+            assert ctrl[C["chi_d"]] == chi_d
+            x_e, y_e = frenet_errors(x, y, xd, yd, chi_d)
+            assert (ctrl[C["x_e"]], ctrl[C["y_e"]]) == pytest.approx((x_e, y_e), abs=1e-9)
+            chi_e = ctrl[C["chi_e"]]
+            rate = path_parameter_rate(math.hypot(u, v), chi_e, x_e, g.k_x, sf)
+            assert ctrl[C["theta_dot"]] == pytest.approx(rate, abs=1e-9)
+            px, py = offset_point(bx, by, bc, bs, *st.offsets[b, i], g.offset_frame)
+            assert (ctrl[C["form_x"]], ctrl[C["form_y"]]) == (x - px, y - py)
+
+
+@pytest.mark.parametrize("use_reference", [False, True])
+def test_one_call_of_n_steps_equals_n_calls_of_one_step(use_reference):
+    """Records and formation errors are written once per call (for its last step): the
+    whole state, records included, does not depend on how the steps are split into calls."""
+    config = build_config()
+    sims = [FormationSim(config, n_envs=2) for _ in range(2)]
+    rngs = [[np.random.default_rng(s) for s in (5, 6)] for _ in range(2)]
+    eta0 = np.array([[[-1000.0, 20.0, 0.1], [-1000.0, 120.0, 0.0], [-1000.0, -80.0, 0.0]]] * 2)
+    nu0 = np.full((2, 3, 3), [8.0, 0.0, 0.0])
+    tau = np.random.default_rng(2).uniform(-500, 500, (2, 3, 2))
+    for sim, r in zip(sims, rngs, strict=True):
+        sim.reset(r, eta0, nu0)
+    for _ in range(4):
+        sims[0].step(tau, use_reference, 5, rngs[0])
+        for _ in range(5):
+            sims[1].step(tau, use_reference, 1, rngs[1])
+        for a, b in zip(sims[0].state, sims[1].state, strict=True):
+            assert np.array_equal(a, b)

@@ -78,3 +78,18 @@ def test_bad_sea_arguments():
         sea_params(-1.0)
     with pytest.raises(ValueError, match="scale"):
         sea_params(0.05, scale=float("nan"))
+
+
+def test_compiled_normals_are_numpys_normals_bit_for_bit():
+    """The sea noise is drawn in compiled code: the same numbers as rng.standard_normal, and
+    the generator is left in the same state (over enough draws to reach the ziggurat's
+    wedge and tail branches many times)."""
+    from usv_envs.sea import fill_standard_normal
+
+    for seed in (0, 7):
+        ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
+        out = np.empty((2000, 3, 2, 3, 2))
+        fill_standard_normal(ours, out)
+        assert np.array_equal(out, theirs.standard_normal(out.shape))
+        assert np.abs(out).max() > 3.7  # past the ziggurat's last layer: the tail branch ran
+        assert ours.bit_generator.state == theirs.bit_generator.state

@@ -13,7 +13,12 @@ import math
 from numba import njit
 
 from usv_envs.dynamics import damping
-from usv_envs.guidance import analytic_rd, frenet_errors, los_heading, path_parameter_rate
+from usv_envs.guidance import (
+    analytic_rd,
+    frenet_errors_tangent,
+    los_heading,
+    path_parameter_rate_body,
+)
 from usv_envs.observer import observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import wrap
@@ -68,9 +73,13 @@ def reference_control(
     mu2: float,
     filt0: float,
     filt1: float,
+    cos_psi: float,
+    sin_psi: float,
     x_d: float,
     y_d: float,
     chi_d: float,
+    cos_chi_d: float,
+    sin_chi_d: float,
     kappa: float,
     speed_factor: float,
     u_d: float,
@@ -88,19 +97,25 @@ def reference_control(
         mu0..mu2: observer states [N, N, N m].
         filt0, filt1: r_d filter states (analytic: z [rad/s]; prefilter: psi_f [rad], psi_f_dot
             [rad/s]; numerical: filtered psi_d [rad], filtered r_d [rad/s]).
-        x_d, y_d, chi_d, kappa, speed_factor: the vessel's path point at its theta.
+        cos_psi, sin_psi: cos/sin of psi (the caller shares them with the plant's RK4).
+        x_d, y_d, chi_d, cos_chi_d, sin_chi_d, kappa, speed_factor: the vessel's path point,
+            tangent angle and its cos/sin, curvature and |dp/ds| at its theta.
         u_d: surge set point [m/s].
         surge_offset: surge force added to this controller's output (residual mode) [N]; the
             applied force clip(tau_u + offset) is what the model predicts u_dot from.
         out, b, i: the outputs go to out[b, i, :N_CTRL] (indices rather than a view of row
             (b, i): no reference counting in the kernel's hot loop).
     """
-    x_e, y_e = frenet_errors(x, y, x_d, y_d, chi_d)
+    x_e, y_e = frenet_errors_tangent(x, y, x_d, y_d, cos_chi_d, sin_chi_d)
     speed2 = u * u + v * v
     speed = math.sqrt(speed2)
     beta = math.atan2(v, u) if speed > 1e-9 else 0.0
     chi_e = wrap(psi + beta - chi_d)
-    theta_dot = path_parameter_rate(speed, chi_e, x_e, g.k_x, speed_factor)
+    # U cos(chi_e) and U sin(chi_e) from cos/sin(psi - chi_d) (chi_e = psi - chi_d + beta):
+    # no trigonometry of chi_e, and theta_dot is the RK4 stages' own formula.
+    cos_rel = cos_psi * cos_chi_d + sin_psi * sin_chi_d
+    sin_rel = sin_psi * cos_chi_d - cos_psi * sin_chi_d
+    theta_dot = path_parameter_rate_body(u, v, cos_rel, sin_rel, x_e, g.k_x, speed_factor)
     chi_d_dot = kappa * theta_dot
     psi_d = los_heading(chi_d, y_e, beta, g.delta)
     if g.observer:
@@ -117,7 +132,7 @@ def reference_control(
     du = (m.m22 * v * r - d1 * u + applied_u + h0) / m.m11
     dv = (-m.m11 * u * r - d2 * v + h1) / m.m22
     beta_dot = (u * dv - v * du) / speed2 if speed2 > 1e-9 else 0.0
-    y_e_dot = speed * math.sin(chi_e) - x_e * chi_d_dot
+    y_e_dot = u * sin_rel + v * cos_rel - x_e * chi_d_dot  # U sin(chi_e) - x_e chi_d_dot
 
     psi_ref = psi_d
     if g.rd_source == RD_PREFILTER:

@@ -16,7 +16,7 @@ import numpy as np
 from usv_envs.control import CTRL_FIELDS, C
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
 from usv_envs.paths import Path, paper_path
-from usv_envs.sea import SeaParams, initial_sea_state, sea_params
+from usv_envs.sea import SeaParams, fill_standard_normal, initial_sea_state, sea_params
 from usv_envs.simulator import (
     RECORD_FIELDS,
     SeaKernelParams,
@@ -250,8 +250,9 @@ class FormationSim:
             self._noise = grown
         buf = self._noise[b]
         buf[:left] = buf[pos:end]
-        # One call draws the same numbers as `chunks` calls of one chunk each.
-        buf[left:new_end] = rng.standard_normal((new_end - left, *buf.shape[1:]))
+        # One call draws the same numbers as `chunks` calls of one chunk each (and as numpy's
+        # rng.standard_normal, bit for bit).
+        fill_standard_normal(rng, buf[left:new_end])
         self._noise_pos[b] = 0
         self._noise_end[b] = new_end
 

@@ -18,8 +18,14 @@ def frenet_errors(x: float, y: float, x_d: float, y_d: float, chi_d: float) -> t
 
     y_e > 0 means the vessel is left of the path.
     """
-    c = math.cos(chi_d)
-    s = math.sin(chi_d)
+    return frenet_errors_tangent(x, y, x_d, y_d, math.cos(chi_d), math.sin(chi_d))
+
+
+@njit(cache=True, inline="always")
+def frenet_errors_tangent(
+    x: float, y: float, x_d: float, y_d: float, c: float, s: float
+) -> tuple[float, float]:
+    """:func:`frenet_errors` from the path tangent's cos/sin (c, s) instead of its angle [m]."""
     dx = x - x_d
     dy = y - y_d
     return c * dx + s * dy, -s * dx + c * dy

@@ -50,6 +50,13 @@ def wrap(a: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def _norm(a: float, b: float) -> float:
+    """sqrt(a^2 + b^2) for the O(1) components of dp/ds: libm's hypot guards against
+    overflow that cannot happen here and costs about ten times as much."""
+    return math.sqrt(a * a + b * b)
+
+
+@njit(cache=True, inline="always")
 def segment_index(seg: np.ndarray, nseg: int, s: float) -> int:
     """Index of the segment that holds arc length s [m] (first/last beyond the ends)."""
     j = 0
@@ -77,7 +84,7 @@ def offset_speed_factor(
     if frame == 0:
         return 1.0
     kappa = curvature_at(seg, nseg, s)
-    return math.hypot(1.0 - oy * kappa, ox * kappa)
+    return _norm(1.0 - oy * kappa, ox * kappa)
 
 
 @njit(cache=True, inline="always")
@@ -109,24 +116,51 @@ def path_point(seg: np.ndarray, nseg: int, s: float) -> tuple[float, float, floa
     return x, y, chi, kappa
 
 
+@njit(cache=True, inline="always")
+def _offset_tangent(
+    x: float, y: float, kappa: float, c: float, sn: float, ox: float, oy: float, frame: int
+) -> tuple[float, float, float, float, float, float, float]:
+    """The offset point and unit tangent of a base-path point (x, y, kappa, cos/sin chi):
+    (px, py, cos chi_i, sin chi_i, |dp_i/ds|, along, lateral), where (along, lateral) is
+    dp_i/ds in the base path's tangent frame."""
+    if frame == 0:
+        return x + ox, y + oy, c, sn, 1.0, 1.0, 0.0
+    along = 1.0 - oy * kappa  # tangent component of dp_i/ds
+    lateral = ox * kappa  # normal component of dp_i/ds
+    sf = _norm(along, lateral)
+    ca, sa = (along / sf, lateral / sf) if sf > 0.0 else (1.0, 0.0)  # atan2(0, 0) = 0
+    px = x + ox * c - oy * sn
+    py = y + ox * sn + oy * c
+    return px, py, c * ca - sn * sa, sn * ca + c * sa, sf, along, lateral
+
+
+@njit(cache=True, inline="always")
+def offset_path_frame(
+    seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
+) -> tuple[float, float, float, float, float, float, float]:
+    """Point, tangent angle and unit tangent of a vessel's offset path at parameter s.
+
+    Returns (x, y [m], chi [rad], dchi/ds [1/m], |dp/ds| [-], cos chi, sin chi). ``frame``
+    0: earth-fixed offset (ox, oy) [m]; 1: path-fixed offset (along, left) [m]. On a
+    constant-curvature piece dchi/ds of the offset path equals the base curvature in both
+    frames. cos/sin chi are those of :func:`offset_path_tangent` (equal to cos/sin of the
+    angle up to rounding; exactly so for earth-frame offsets).
+    """
+    x, y, chi, kappa, c, sn = base_point(seg, nseg, s)
+    px, py, ct, st, sf, along, lateral = _offset_tangent(x, y, kappa, c, sn, ox, oy, frame)
+    if frame != 0:
+        chi = chi + math.atan2(lateral, along)
+    return px, py, chi, kappa, sf, ct, st
+
+
 @njit(cache=True)
 def offset_path_point(
     seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float, float, float, float]:
-    """Point of a vessel's offset path at parameter s.
-
-    Returns (x, y [m], chi [rad], dchi/ds [1/m], |dp/ds| [-]). ``frame`` 0: earth-fixed offset
-    (ox, oy) [m]; 1: path-fixed offset (along, left) [m]. On a constant-curvature piece
-    dchi/ds of the offset path equals the base curvature in both frames.
-    """
-    x, y, chi, kappa, c, sn = base_point(seg, nseg, s)
-    if frame == 0:
-        return x + ox, y + oy, chi, kappa, 1.0
-    px = x + ox * c - oy * sn
-    py = y + ox * sn + oy * c
-    along = 1.0 - oy * kappa  # tangent component of dp_i/ds
-    lateral = ox * kappa  # normal component of dp_i/ds
-    return px, py, chi + math.atan2(lateral, along), kappa, math.hypot(along, lateral)
+    """Point of a vessel's offset path at parameter s: the first five entries of
+    :func:`offset_path_frame`, (x, y [m], chi [rad], dchi/ds [1/m], |dp/ds| [-])."""
+    x, y, chi, kappa, sf, _, _ = offset_path_frame(seg, nseg, s, ox, oy, frame)
+    return x, y, chi, kappa, sf
 
 
 @njit(cache=True, inline="always")
@@ -134,19 +168,12 @@ def offset_path_tangent(
     seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float, float, float, float]:
     """(x, y [m], cos chi, sin chi, abs(dp/ds)) of the offset path at s: the point and unit
-    tangent of :func:`offset_path_point` without the tangent angle, so no atan2. The RK4
-    stages need only these; the numbers are those of offset_path_point up to rounding.
+    tangent of :func:`offset_path_frame` without the tangent angle, so no atan2. The RK4
+    stages need only these.
     """
     x, y, _, kappa, c, sn = base_point(seg, nseg, s)
-    if frame == 0:
-        return x + ox, y + oy, c, sn, 1.0
-    along = 1.0 - oy * kappa
-    lateral = ox * kappa
-    sf = math.hypot(along, lateral)
-    ca, sa = (along / sf, lateral / sf) if sf > 0.0 else (1.0, 0.0)  # atan2(0, 0) = 0
-    px = x + ox * c - oy * sn
-    py = y + ox * sn + oy * c
-    return px, py, c * ca - sn * sa, sn * ca + c * sa, sf
+    px, py, ct, st, sf, _, _ = _offset_tangent(x, y, kappa, c, sn, ox, oy, frame)
+    return px, py, ct, st, sf
 
 
 @njit(cache=True, inline="always")

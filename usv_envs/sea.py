@@ -150,6 +150,20 @@ def sea_advance(x, b, i, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - co
     x[b, i, j, 1] = phi[1, 0] * a + phi[1, 1] * c + sqrt_q * (chol[1, 0] * e0 + chol[1, 1] * e1)
 
 
+@njit(cache=True)
+def fill_standard_normal(rng, out):  # pragma: no cover - compiled
+    """Fill the C-contiguous float64 array ``out`` with ``rng.standard_normal(out.shape)``.
+
+    numba's Generator support ports numpy's ziggurat: the numbers and the generator state
+    after the call are bit-identical to numpy's (tested), at about a quarter of the cost
+    per normal. The call itself costs a few microseconds (typing the Generator), so callers
+    draw in chunks.
+    """
+    flat = out.reshape(-1)
+    for k in range(flat.shape[0]):
+        flat[k] = rng.standard_normal()
+
+
 def simulate_sea(
     params: SeaParams, rng: np.random.Generator, n_half_steps: int, shape: tuple[int, ...] = ()
 ) -> np.ndarray:

@@ -9,7 +9,13 @@ paper reproduction. Per physics step dt (SPEC Sec. 12b, H = dt):
    residual; reproduction: zero). Input and r_d-filter derivatives are held over the step;
 2. plant, observer states mu and path parameters theta are integrated with RK4; the sea is
    sampled at t, t + dt/2 and t + dt on its exact half-step discretisation;
-3. the controller is evaluated at the new state, for the next step and for observations.
+3. the controller is evaluated at the new state, for the next step and for observations;
+   the same evaluation leaves cos/sin(psi) and the path point and tangent in ``kin``, which
+   is all the next step's first RK4 stage needs (it computes no trigonometry).
+
+Formation errors and the per-step records are only read after a call, so they are written
+once per call (for its last physics step); the result does not depend on how many physics
+steps one call takes (tested).
 
 Vessel 0 is the formation leader: formation errors are measured against its virtual structure
 point P_d(theta_0) + L_i, and the coordination gain k_s (SPEC Sec. 9) couples the followers'
@@ -33,7 +39,7 @@ from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import (
     TABLE_FIELDS,
     base_point,
-    offset_path_point,
+    offset_path_frame,
     offset_path_tangent,
     offset_point,
 )
@@ -54,6 +60,19 @@ RECORD_FIELDS = (
     "ext_r",  # [N m]
 )
 N_RECORD = len(RECORD_FIELDS)
+# Per-vessel geometry at the current state: written with the controller evaluation and read by
+# the first RK4 stage of the next physics step, which needs exactly these numbers at exactly
+# this state (so it computes no trigonometry).
+KIN_FIELDS = (
+    "cos_psi",  # cos(psi) [-]
+    "sin_psi",  # sin(psi) [-]
+    "x_d",  # the vessel's offset-path point at theta [m]
+    "y_d",  # [m]
+    "cos_chi_d",  # unit tangent of the offset path at theta [-]
+    "sin_chi_d",  # [-]
+    "speed_factor",  # |dp_i/ds| at theta [-]
+)
+N_KIN = len(KIN_FIELDS)
 FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
 N_DYN = 10  # integrated per-vessel states: x, y, psi, u, v, r, mu0, mu1, mu2, theta
 
@@ -133,7 +152,12 @@ def _unpack_params(a):  # pragma: no cover - compiled
 
 
 class SimState(NamedTuple):
-    """All mutable arrays of a batch of formation simulations (B envs x N vessels)."""
+    """All mutable arrays of a batch of formation simulations (B envs x N vessels).
+
+    ``ctrl`` and ``kin`` always describe the current state: :func:`initialise` and every
+    :func:`advance` leave them so, and the next advance starts from them. Change positions,
+    velocities or theta only through those two functions.
+    """
 
     eta: np.ndarray  # (B, N, 3) x [m], y [m], psi [rad]
     nu: np.ndarray  # (B, N, 3) u [m/s], v [m/s], r [rad/s]
@@ -144,6 +168,7 @@ class SimState(NamedTuple):
     time: np.ndarray  # (B,) [s]
     energy: np.ndarray  # (B, N) int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt [s]
     ctrl: np.ndarray  # (B, N, N_CTRL) controller output at the current state
+    kin: np.ndarray  # (B, N, N_KIN) geometry at the current state (KIN_FIELDS)
     record: np.ndarray  # (B, N, N_RECORD) records of the last physics step
     segments: np.ndarray  # (B, S, TABLE_FIELDS) path segment tables (padded; paths.segment_table)
     n_segments: np.ndarray  # (B,) int64
@@ -162,6 +187,7 @@ class SimState(NamedTuple):
             time=np.zeros(b),
             energy=np.zeros((b, n)),
             ctrl=np.zeros((b, n, N_CTRL)),
+            kin=np.zeros((b, n, N_KIN)),
             record=np.zeros((b, n, N_RECORD)),
             segments=np.zeros((b, max_segments, TABLE_FIELDS)),
             n_segments=np.ones(b, dtype=np.int64),
@@ -202,10 +228,12 @@ def _evaluate_env(
     nseg,
     offsets,
     ctrl,
+    kin,
     tau_offset,
     use_offset,
 ):  # pragma: no cover - compiled
-    """Evaluate the controller of every vessel of env b (leader first) at the current state.
+    """Evaluate the controller of every vessel of env b (leader first) at the current state,
+    and the geometry the next RK4 step starts from (``kin``).
 
     With ``use_offset`` (residual mode) the surge force added to the reference is part of the
     applied input the controller's model predicts u_dot from (for beta_dot in r_d).
@@ -214,21 +242,25 @@ def _evaluate_env(
     frame = g.offset_frame
     theta_0 = st_theta[b, 0]
     theta_dot_0 = 0.0
-    # The leader's base-path point: every structure point P_d(theta_0) + L_i is an offset of it.
     seg_b = seg[b]  # one view per call, not one per use (each is a refcount pair)
-    bx, by, _, _, bc, bs = base_point(seg_b, nseg[b], theta_0)
     for i in range(n):
         ox, oy = offsets[b, i, 0], offsets[b, i, 1]
-        x_d, y_d, chi_d, kappa, sf = offset_path_point(
+        x_d, y_d, chi_d, kappa, sf, cd, sd = offset_path_frame(
             seg_b, nseg[b], st_theta[b, i], ox, oy, frame
         )
+        psi = st_eta[b, i, 2]
+        cp = math.cos(psi)
+        sp = math.sin(psi)
+        kin[b, i, 0], kin[b, i, 1] = cp, sp
+        kin[b, i, 2], kin[b, i, 3] = x_d, y_d
+        kin[b, i, 4], kin[b, i, 5], kin[b, i, 6] = cd, sd, sf
         u_d = _surge_setpoint(g, i, st_theta[b, i], theta_0, theta_dot_0, sf)
         reference_control(
             model,
             g,
             st_eta[b, i, 0],
             st_eta[b, i, 1],
-            st_eta[b, i, 2],
+            psi,
             st_nu[b, i, 0],
             st_nu[b, i, 1],
             st_nu[b, i, 2],
@@ -237,9 +269,13 @@ def _evaluate_env(
             st_mu[b, i, 2],
             st_filt[b, i, 0],
             st_filt[b, i, 1],
+            cp,
+            sp,
             x_d,
             y_d,
             chi_d,
+            cd,
+            sd,
             kappa,
             sf,
             u_d,
@@ -250,27 +286,32 @@ def _evaluate_env(
         )
         if i == 0:
             theta_dot_0 = ctrl[b, 0, THETA_DOT]
-        # Formation error against the leader's virtual-structure point P_d(theta_0) + L_i.
-        px, py = offset_point(bx, by, bc, bs, ox, oy, frame)
+
+
+@njit(cache=True, inline="always")
+def _formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl):  # pragma: no cover
+    """Formation errors of env b against the leader's virtual-structure point
+    P_d(theta_0) + L_i (only read after a call, so computed once per call)."""
+    bx, by, _, _, bc, bs = base_point(seg[b], nseg[b], st_theta[b, 0])
+    for i in range(st_eta.shape[1]):
+        px, py = offset_point(bx, by, bc, bs, offsets[b, i, 0], offsets[b, i, 1], g.offset_frame)
         ctrl[b, i, FORM_X] = st_eta[b, i, 0] - px
         ctrl[b, i, FORM_Y] = st_eta[b, i, 1] - py
 
 
 @njit(cache=True, inline="always")
 def _derivative(
-    plant, model, g, seg, nseg, ox, oy, frame, y, tau_u, tau_r, te_u, te_v, te_r, k, stage
+    plant, model, g, y, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r, te_u, te_v, te_r, k, stage
 ):  # pragma: no cover - compiled
-    """Time derivative of the integrated vessel states y (length N_DYN) into k[stage].
+    """Time derivative of the integrated vessel states y (length N_DYN) into k[stage], given
+    cos/sin(psi) and the offset-path point and tangent at theta = y[9].
 
     Called four times per vessel and physics step, so it avoids every angle it does not
     need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
     """
-    psi, u, v, r = y[2], y[3], y[4], y[5]
-    cp = math.cos(psi)
-    sp = math.sin(psi)
+    u, v, r = y[3], y[4], y[5]
     du, dv, dr = body_acceleration(plant, u, v, r, tau_u, tau_r, te_u, te_v, te_r)
     m0, m1, m2 = observer_rate(model, g, y[6], y[7], y[8], u, v, r, tau_u, tau_r)
-    x_d, y_d, cd, sd, sf = offset_path_tangent(seg, nseg, y[9], ox, oy, frame)
     x_e = cd * (y[0] - x_d) + sd * (y[1] - y_d)  # eq. (4)
     k[stage, 0] = u * cp - v * sp  # eq. (1)
     k[stage, 1] = u * sp + v * cp
@@ -309,6 +350,7 @@ def _advance_body(
     nseg,
     offsets,
     ctrl,
+    kin,
     record,
     active,
 ):  # pragma: no cover - compiled
@@ -337,10 +379,12 @@ def _advance_body(
                 nseg,
                 offsets,
                 ctrl,
+                kin,
                 tau_offset,
                 True,
             )
         for step in range(n_steps):
+            last = step == n_steps - 1
             for i in range(n):
                 ox, oy = offsets[b, i, 0], offsets[b, i, 1]
                 tau_u = tau_offset[b, i, 0]
@@ -358,26 +402,37 @@ def _advance_body(
                 y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[9] = st_theta[b, i]
                 # Classical RK4; stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and
-                # sees the sea sample at t, t + dt/2, t + dt/2, t + dt.
+                # sees the sea sample at t, t + dt/2, t + dt/2, t + dt. Stage 0 is at the
+                # current state, whose geometry the last controller evaluation left in kin.
                 for stage in range(4):
                     if stage == 0:
                         for j in range(N_DYN):
                             yt[j] = y0[j]
+                        cp, sp = kin[b, i, 0], kin[b, i, 1]
+                        x_d, y_d = kin[b, i, 2], kin[b, i, 3]
+                        cd, sd, sf = kin[b, i, 4], kin[b, i, 5], kin[b, i, 6]
                     else:
                         c = 0.5 * dt if stage < 3 else dt
                         for j in range(N_DYN):
                             yt[j] = y0[j] + c * k[stage - 1, j]
+                        cp = math.cos(yt[2])
+                        sp = math.sin(yt[2])
+                        x_d, y_d, cd, sd, sf = offset_path_tangent(
+                            seg_b, nseg[b], yt[9], ox, oy, frame
+                        )
                     row = (stage + 1) // 2
                     _derivative(
                         plant,
                         model,
                         g,
-                        seg_b,
-                        nseg[b],
-                        ox,
-                        oy,
-                        frame,
                         yt,
+                        cp,
+                        sp,
+                        x_d,
+                        y_d,
+                        cd,
+                        sd,
+                        sf,
                         tau_u,
                         tau_r,
                         te[row, 0],
@@ -386,17 +441,19 @@ def _advance_body(
                         k,
                         stage,
                     )
-                # Records at the step start.
-                record[b, i, 0] = tau_u
-                record[b, i, 1] = tau_r
-                l0, l1, l2 = lumped_disturbance(
-                    model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
-                )
-                record[b, i, 2], record[b, i, 3], record[b, i, 4] = l0, l1, l2
-                e0, e1, e2 = observer_estimate(model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5])
-                record[b, i, 5], record[b, i, 6], record[b, i, 7] = e0, e1, e2
-                for j in range(3):
-                    record[b, i, 8 + j] = te[0, j]
+                if last:  # records of the call's last physics step, at its start
+                    record[b, i, 0] = tau_u
+                    record[b, i, 1] = tau_r
+                    l0, l1, l2 = lumped_disturbance(
+                        model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
+                    )
+                    record[b, i, 2], record[b, i, 3], record[b, i, 4] = l0, l1, l2
+                    e0, e1, e2 = observer_estimate(
+                        model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5]
+                    )
+                    record[b, i, 5], record[b, i, 6], record[b, i, 7] = e0, e1, e2
+                    for j in range(3):
+                        record[b, i, 8 + j] = te[0, j]
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
@@ -420,9 +477,11 @@ def _advance_body(
                 nseg,
                 offsets,
                 ctrl,
+                kin,
                 tau_offset,
                 use_reference,
             )
+        _formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
         if sea_p.enabled:
             noise_pos[b] += n_steps
 
@@ -468,6 +527,7 @@ def _advance(
     nseg,
     offsets,
     ctrl,
+    kin,
     record,
     active,
 ):  # pragma: no cover - compiled
@@ -495,6 +555,7 @@ def _advance(
         nseg,
         offsets,
         ctrl,
+        kin,
         record,
         active,
     )
@@ -521,6 +582,7 @@ def _advance_parallel(
     nseg,
     offsets,
     ctrl,
+    kin,
     record,
     active,
 ):  # pragma: no cover - compiled
@@ -548,6 +610,7 @@ def _advance_parallel(
         nseg,
         offsets,
         ctrl,
+        kin,
         record,
         active,
     )
@@ -571,7 +634,7 @@ def _sea_samples(sea_p, sea, noise, b, i, row, te):  # pragma: no cover - compil
 
 @njit(cache=True)
 def _initialise(
-    model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, record, envs
+    model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin, record, envs
 ):  # pragma: no cover - compiled
     """Start observers (tau_hat = 0) and r_d filters at rest, then evaluate the controller."""
     n = st_eta.shape[1]
@@ -599,6 +662,7 @@ def _initialise(
                 nseg,
                 offsets,
                 ctrl,
+                kin,
                 no_offset,
                 False,
             )
@@ -607,6 +671,7 @@ def _initialise(
                     f0, f1 = initial_filter_states(g, ctrl[b, i])
                     st_filt[b, i, 0] = f0
                     st_filt[b, i, 1] = f1
+        _formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
         for i in range(n):
             for j in range(N_RECORD):
                 record[b, i, j] = 0.0
@@ -630,6 +695,7 @@ def initialise(
         state.n_segments,
         state.offsets,
         state.ctrl,
+        state.kin,
         state.record,
         envs,
     )
@@ -681,6 +747,7 @@ def advance(
         state.n_segments,
         state.offsets,
         state.ctrl,
+        state.kin,
         state.record,
         active,
     )
