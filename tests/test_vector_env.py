@@ -164,3 +164,27 @@ def test_sea_noise_stream_does_not_depend_on_how_steps_are_grouped(calls):
 
     assert sum(calls) == 120
     np.testing.assert_array_equal(run(calls), run([1] * 120))
+
+
+def test_step_without_diagnostics_returns_the_same_arrays_and_final_entries():
+    kwargs = {"scenario": "random", "max_cycles": 7}
+    full, lean = FormationVectorEnv(3, **kwargs), FormationVectorEnv(3, **kwargs)
+    full.reset(seed=4)
+    lean.reset(seed=4)
+    actions = np.random.default_rng(0).uniform(-1, 1, (16, 3, 3, 2))
+    ended = 0
+    for a in actions:
+        out_full, out_lean = full.step(a), lean.step(a, diagnostics=False)
+        for x, y in zip(out_full[:4], out_lean[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        info, short = out_full[4], out_lean[4]
+        assert set(short) >= {"termination_reason", "terminated_by", "_final"}
+        assert "cross_track_error" not in short
+        for key in ("termination_reason", "terminated_by", "_final"):
+            np.testing.assert_array_equal(info[key], short[key])
+        if info["_final"].any():
+            ended += 1
+            np.testing.assert_array_equal(info["final_obs"], short["final_obs"])
+            for key in ("termination_reason", "terminated_by", "formation_error"):
+                np.testing.assert_array_equal(info["final_info"][key], short["final_info"][key])
+    assert ended == 2

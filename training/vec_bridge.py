@@ -57,7 +57,8 @@ class SharedPolicyVecEnv(VecEnv):
 
     def step_wait(self):
         assert self._actions is not None, "step_async first"
-        obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+        # SB3 reads only what the done rows below carry: skip the per-step diagnostics.
+        obs, rewards, terminated, truncated, info = self.venv.step(self._actions, diagnostics=False)
         n = self.n_vessels
         flat_obs = obs.reshape(self.num_envs, -1)
         done_env = terminated | truncated
@@ -70,7 +71,7 @@ class SharedPolicyVecEnv(VecEnv):
                 row["terminal_observation"] = info["final_obs"][b, i]
                 row["TimeLimit.truncated"] = bool(truncated[b])
                 row["termination_reason"] = reason
-                row["formation_error"] = float(info["formation_error"][b, i])
+                row["formation_error"] = float(info["final_info"]["formation_error"][b, i])
         return flat_obs, rewards.reshape(-1).astype(np.float32), dones, infos
 
     def close(self) -> None:

@@ -24,6 +24,7 @@ from usv_envs.simulator import (
     advance,
     initialise,
     pack_params,
+    work_arrays,
 )
 
 PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (29) [m]
@@ -127,6 +128,7 @@ class FormationSim:
         self._sea = config.sea_kernel() if disturbance is None else disturbance
         self._params = pack_params(config.plant, config.model, config.gains, self._sea)
         self._active = np.ones(self.n_envs, dtype=np.bool_)
+        self._work = work_arrays(self.n_envs)
         self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
         self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, 2, 3, 2))
         self._no_noise_pos = np.zeros(self.n_envs, dtype=np.int64)
@@ -235,6 +237,7 @@ class FormationSim:
             noise,
             noise_pos,
             active,
+            self._work,
             parallel,
         )
 

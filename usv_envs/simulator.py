@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from usv_envs.borrow import borrowed
 from usv_envs.control import N_CTRL, C, initial_filter_states, reference_control
 from usv_envs.dynamics import body_acceleration
 from usv_envs.guidance import path_parameter_rate_body
@@ -139,14 +140,12 @@ def _unpack_params(a):  # pragma: no cover - compiled
         a[o + 17] != 0.0, int(a[o + 18]), int(a[o + 19]), int(a[o + 20]),
     )  # fmt: skip
     o += N_GAINS
-    phi = np.empty((2, 2))
-    chol = np.empty((2, 2))
-    for k in range(4):
-        phi[k // 2, k % 2] = a[o + 1 + k]
-        chol[k // 2, k % 2] = a[o + 5 + k]
-    sqrt_q = a[o + 9 : o + 12].copy()
-    force_gain = a[o + 12 : o + 15].copy()
-    force_bias = a[o + 15 : o + 18].copy()
+    # Views of the packed array, which the caller owns for the whole call: borrowed.
+    phi = borrowed(a[o + 1 : o + 5].reshape(2, 2))
+    chol = borrowed(a[o + 5 : o + 9].reshape(2, 2))
+    sqrt_q = borrowed(a[o + 9 : o + 12])
+    force_gain = borrowed(a[o + 12 : o + 15])
+    force_bias = borrowed(a[o + 15 : o + 18])
     sea = SeaKernelParams(a[o] != 0.0, phi, chol, sqrt_q, force_gain, force_bias)
     return plant, model, gains, sea
 
@@ -214,7 +213,7 @@ def _surge_setpoint(
     return speed_factor * theta_dot_0 + correction
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _evaluate_env(
     b,
     model,
@@ -242,7 +241,7 @@ def _evaluate_env(
     frame = g.offset_frame
     theta_0 = st_theta[b, 0]
     theta_dot_0 = 0.0
-    seg_b = seg[b]  # one view per call, not one per use (each is a refcount pair)
+    seg_b = seg[b]  # one view per call, not one per use
     for i in range(n):
         ox, oy = offsets[b, i, 0], offsets[b, i, 1]
         x_d, y_d, chi_d, kappa, sf, cd, sd = offset_path_frame(
@@ -299,6 +298,27 @@ def _formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl):  # prag
         ctrl[b, i, FORM_Y] = st_eta[b, i, 1] - py
 
 
+SMALL_ANGLE = 0.1  # [rad] below this, _rotated uses its series (error < 1e-17)
+
+
+@njit(cache=True, inline="always")
+def _rotated(c0, s0, d, angle):  # pragma: no cover - compiled
+    """(cos, sin) of angle = a0 + d from (c0, s0) = (cos, sin)(a0).
+
+    An RK4 stage turns the heading by d = c dt r, a few hundredths of a radian: the angle
+    addition with the series of cos d and sin d (to d^10) costs a tenth of a sincos call
+    and equals it to rounding. Larger turns (coarse dt, spin-outs) call cos/sin(angle).
+    """
+    if abs(d) >= SMALL_ANGLE:
+        return math.cos(angle), math.sin(angle)
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+    cd = 1.0 - d2 / 2.0 * (
+        1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0)))
+    )
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+
+
 @njit(cache=True, inline="always")
 def _derivative(
     plant, model, g, y, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r, te_u, te_v, te_r, k, stage
@@ -353,17 +373,23 @@ def _advance_body(
     kin,
     record,
     active,
+    work_y,
+    work_k,
+    work_te,
 ):  # pragma: no cover - compiled
     n_envs, n = st_eta.shape[0], st_eta.shape[1]
     frame = g.offset_frame
     for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
         if not active[b]:
             continue
-        seg_b = seg[b]  # one view per env and call, not one per use
-        y0 = np.empty(N_DYN)
-        yt = np.empty(N_DYN)
-        k = np.empty((4, N_DYN))
-        te = np.zeros((3, 3))  # sea forces at t, t + dt/2, t + dt [N, N, N m]
+        seg_b = seg[b]  # one view per env and call
+        y0 = work_y[b, 0]  # RK4 start state (N_DYN)
+        yt = work_y[b, 1]  # stage state
+        k = work_k[b]  # (4, N_DYN) stage derivatives
+        te = work_te[b]  # (3, 3) sea forces at t, t + dt/2, t + dt [N, N, N m]
+        for r in range(3):
+            for j in range(3):
+                te[r, j] = 0.0
         if use_reference:
             # The residual of this call is known: re-evaluate with it (u_dot prediction).
             _evaluate_env(
@@ -415,8 +441,7 @@ def _advance_body(
                         c = 0.5 * dt if stage < 3 else dt
                         for j in range(N_DYN):
                             yt[j] = y0[j] + c * k[stage - 1, j]
-                        cp = math.cos(yt[2])
-                        sp = math.sin(yt[2])
+                        cp, sp = _rotated(kin[b, i, 0], kin[b, i, 1], c * k[stage - 1, 2], yt[2])
                         x_d, y_d, cd, sd, sf = offset_path_tangent(
                             seg_b, nseg[b], yt[9], ox, oy, frame
                         )
@@ -506,6 +531,10 @@ _advance_parallel_body = njit(cache=True, parallel=True)(
 
 # The entry points take the packed parameter array (cheap to dispatch) and unpack it before
 # the body; unpacking inside a parallel body trips numba's parfor lowering (tuples of arrays).
+# They also pass every array borrowed (usv_envs.borrow): the inlined laws bind them thousands
+# of times per call, and an atomic reference count per binding took a third of the time.
+# Borrowing happens here and not in the body: inside a parallel body, numba's parfor pass
+# dropped writes to borrowed arrays that were not read again (seen: noise_pos).
 @njit(cache=True)
 def _advance(
     n_steps,
@@ -530,6 +559,9 @@ def _advance(
     kin,
     record,
     active,
+    work_y,
+    work_k,
+    work_te,
 ):  # pragma: no cover - compiled
     plant, model, g, sea_p = _unpack_params(params)
     _advance_serial_body(
@@ -540,24 +572,27 @@ def _advance(
         g,
         sea_p,
         use_reference,
-        tau_offset,
-        noise,
-        noise_pos,
-        st_eta,
-        st_nu,
-        st_mu,
-        st_theta,
-        st_filt,
-        st_sea,
-        st_time,
-        st_energy,
-        seg,
-        nseg,
-        offsets,
-        ctrl,
-        kin,
-        record,
-        active,
+        borrowed(tau_offset),
+        borrowed(noise),
+        borrowed(noise_pos),
+        borrowed(st_eta),
+        borrowed(st_nu),
+        borrowed(st_mu),
+        borrowed(st_theta),
+        borrowed(st_filt),
+        borrowed(st_sea),
+        borrowed(st_time),
+        borrowed(st_energy),
+        borrowed(seg),
+        borrowed(nseg),
+        borrowed(offsets),
+        borrowed(ctrl),
+        borrowed(kin),
+        borrowed(record),
+        borrowed(active),
+        borrowed(work_y),
+        borrowed(work_k),
+        borrowed(work_te),
     )
 
 
@@ -585,6 +620,9 @@ def _advance_parallel(
     kin,
     record,
     active,
+    work_y,
+    work_k,
+    work_te,
 ):  # pragma: no cover - compiled
     plant, model, g, sea_p = _unpack_params(params)
     _advance_parallel_body(
@@ -595,24 +633,27 @@ def _advance_parallel(
         g,
         sea_p,
         use_reference,
-        tau_offset,
-        noise,
-        noise_pos,
-        st_eta,
-        st_nu,
-        st_mu,
-        st_theta,
-        st_filt,
-        st_sea,
-        st_time,
-        st_energy,
-        seg,
-        nseg,
-        offsets,
-        ctrl,
-        kin,
-        record,
-        active,
+        borrowed(tau_offset),
+        borrowed(noise),
+        borrowed(noise_pos),
+        borrowed(st_eta),
+        borrowed(st_nu),
+        borrowed(st_mu),
+        borrowed(st_theta),
+        borrowed(st_filt),
+        borrowed(st_sea),
+        borrowed(st_time),
+        borrowed(st_energy),
+        borrowed(seg),
+        borrowed(nseg),
+        borrowed(offsets),
+        borrowed(ctrl),
+        borrowed(kin),
+        borrowed(record),
+        borrowed(active),
+        borrowed(work_y),
+        borrowed(work_k),
+        borrowed(work_te),
     )
 
 
@@ -701,6 +742,12 @@ def initialise(
     )
 
 
+def work_arrays(n_envs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scratch space of :func:`advance` for n_envs envs: RK4 start and stage states,
+    stage derivatives and sea forces per env."""
+    return np.zeros((n_envs, 2, N_DYN)), np.zeros((n_envs, 4, N_DYN)), np.zeros((n_envs, 3, 3))
+
+
 def advance(
     state: SimState,
     n_steps: int,
@@ -711,6 +758,7 @@ def advance(
     noise: np.ndarray,
     noise_pos: np.ndarray,
     active: np.ndarray,
+    work: tuple[np.ndarray, np.ndarray, np.ndarray],
     parallel: bool = False,
 ) -> None:
     """Advance every active env of ``state`` by ``n_steps`` physics steps, in place.
@@ -724,6 +772,7 @@ def advance(
         noise_pos: (B,) int64 first unread row per env; advanced by n_steps for active envs
             when the sea is enabled.
         active: (B,) bool, envs to step.
+        work: scratch arrays of :func:`work_arrays` for B envs (no allocation per call).
         parallel: step envs on numba's threads (``numba.set_num_threads`` sets how many).
     """
     kernel = _advance_parallel if parallel else _advance
@@ -750,4 +799,5 @@ def advance(
         state.kin,
         state.record,
         active,
+        *work,
     )

@@ -13,6 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
+from usv_envs.borrow import borrowed
 from usv_envs.control import C
 from usv_envs.paths import curvature_at, offset_speed_factor
 
@@ -69,13 +70,32 @@ def compute_features(
     weights: cross_track, along_track, formation, speed, effort, action_rate, team, progress,
     alive, termination_penalty. corridor < 0 disables the corridor check.
     """
+    # Borrow the arrays once (usv_envs.borrow): the views and inlined path functions below
+    # bind them a few dozen times per vessel.
+    eta, nu, mu, ctrl, theta = (
+        borrowed(eta),
+        borrowed(nu),
+        borrowed(mu),
+        borrowed(ctrl),
+        borrowed(theta),
+    )
+    seg, nseg, lookahead, offsets = (
+        borrowed(seg),
+        borrowed(nseg),
+        borrowed(lookahead),
+        borrowed(offsets),
+    )
+    last_action, limits = borrowed(last_action), borrowed(limits)
+    energy_rate, action_change = borrowed(energy_rate), borrowed(action_change)
+    scales, weights = borrowed(scales), borrowed(weights)
+    obs, terms, reason, vessel = borrowed(obs), borrowed(terms), borrowed(reason), borrowed(vessel)
     n_envs, n = eta.shape[0], eta.shape[1]
     lim = scales[11]
     n_terms = terms.shape[2] - 1
     cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
     sin_psi = np.empty(n)
     for b in range(n_envs):
-        seg_b = seg[b]  # one view per env, not one per use
+        seg_b = seg[b]  # one view per env
         nseg_b = nseg[b]
         for i in range(n):
             cos_psi[i] = math.cos(eta[b, i, 2])

@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
+from usv_envs.borrow import borrowed
 from usv_envs.control import C
 from usv_envs.envs.features import REWARD_TERMS
 from usv_envs.simulator import N_RECORD
@@ -47,6 +48,13 @@ def gather_info(
     """out (B, N, len(INFO_SCALARS) + n_terms): the scalars, then the first n_terms columns
     of terms (B, N, T) (n_terms = 0 at reset, when there are no rewards yet); out_vec
     (B, N, N_RECORD + 2): the records, then the reference input."""
+    time, ctrl, nu, energy = borrowed(time), borrowed(ctrl), borrowed(nu), borrowed(energy)
+    record, terms, out, out_vec = (
+        borrowed(record),
+        borrowed(terms),
+        borrowed(out),
+        borrowed(out_vec),
+    )
     k0 = len(INFO_SCALARS)
     n_rec = record.shape[2]
     for b in range(ctrl.shape[0]):

@@ -104,8 +104,16 @@ class FormationVectorEnv:
         return self._obs.copy(), self._infos(None, np.zeros(self.num_envs, np.int64))
 
     def step(
-        self, actions: np.ndarray
+        self, actions: np.ndarray, diagnostics: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env; see the class docstring.
+
+        ``diagnostics=False`` leaves out the per-step diagnostic arrays (errors, reward terms,
+        forces): ``infos`` then holds ``termination_reason``, ``terminated_by`` and
+        ``_final``, and where a sub-env ended, ``final_obs`` and a ``final_info`` with those
+        two keys and ``formation_error``. The arrays returned are the same. Training loops
+        that read nothing else (the SB3 bridge) save the cost of gathering them.
+        """
         if self._rngs[0] is None:
             raise RuntimeError("call reset() before step()")
         action = self._validate(actions)
@@ -120,13 +128,18 @@ class FormationVectorEnv:
         )
         rewards = terms[..., -1].copy()
         truncated = ~terminated & (self._cycles >= self.max_cycles)
-        infos = self._infos(terms, reason, vessel)
+        if diagnostics:
+            infos = self._infos(terms, reason, vessel)
+        else:
+            infos = {"termination_reason": reason.copy(), "terminated_by": vessel.copy()}
         done = terminated | truncated
         infos["_final"] = done
         if done.any():
             infos["final_obs"] = obs.copy()
             # The info arrays are fresh (views of this step's copies): no second copy needed.
             infos["final_info"] = {k: v for k, v in infos.items() if k != "_final"}
+            if not diagnostics:
+                infos["final_info"]["formation_error"] = self.sim.formation_error
             envs = np.flatnonzero(done)
             self._reset_envs(envs)
             fresh = self.features.compute(self.sim, self._last_action)[0]
