@@ -152,6 +152,15 @@ def bench_ppo_share(total_timesteps: int, num_threads: int = 1) -> dict[str, Any
 
 
 def run(quick: bool, ppo: bool) -> dict[str, Any]:
+    if ppo:
+        # Load torch (and its OpenMP runtime) before numba starts its threads, as
+        # `usv-envs train` does: numba's threads then run on torch's runtime. Started the
+        # other way round, two OpenMP runtimes shared the process and two numba threads no
+        # longer beat one between policy calls (measured: 198 against 194 us per 16-env step).
+        try:
+            import torch  # noqa: F401
+        except ImportError:
+            pass
     scale = 0.25 if quick else 1.0
     n = int(20000 * scale)
     result: dict[str, Any] = {
