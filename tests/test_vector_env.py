@@ -188,3 +188,42 @@ def test_step_without_diagnostics_returns_the_same_arrays_and_final_entries():
             for key in ("termination_reason", "terminated_by", "formation_error"):
                 np.testing.assert_array_equal(info["final_info"][key], short["final_info"][key])
     assert ended == 2
+
+
+def _info_equal(a, b):
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], dict):
+            _info_equal(a[key], b[key])
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+@pytest.mark.parametrize("mode", ["full", "residual"])
+def test_one_call_step_equals_the_separate_calls(mode):
+    """The serial numba step runs as one compiled call (envs.step_kernel); it must give
+    exactly what the separate input, physics, energy, feature and info calls give."""
+    kwargs = {"scenario": "random", "action_mode": mode, "max_cycles": 12, "w_action_rate": 0.5}
+    fused, split = FormationVectorEnv(3, **kwargs), FormationVectorEnv(3, **kwargs)
+    assert fused._pipeline._fused
+    split._pipeline._fused = False
+    _info_equal(fused.reset(seed=8)[1], split.reset(seed=8)[1])
+    actions = np.random.default_rng(2).uniform(-1, 1, (30, 3, 3, 2))
+    actions[20:, 2] = 1.0  # a spin-out: termination inside the one call
+    for k, a in enumerate(actions):
+        diagnostics = k % 3 != 2
+        out_f, out_s = fused.step(a, diagnostics), split.step(a, diagnostics)
+        for x, y in zip(out_f[:4], out_s[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        _info_equal(out_f[4], out_s[4])
+
+    single, single_split = (formation_v0.parallel_env(**kwargs) for _ in range(2))
+    single_split._pipeline._fused = False
+    _info_equal(single.reset(seed=8)[1], single_split.reset(seed=8)[1])
+    for a in actions[:, 0]:
+        act = {agent: a[i] for i, agent in enumerate(single.possible_agents)}
+        out_f, out_s = single.step(act), single_split.step(act)
+        for x, y in zip(out_f, out_s, strict=True):
+            _info_equal(x, y)
+        if not single.agents:
+            break

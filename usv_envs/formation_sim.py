@@ -208,21 +208,10 @@ class FormationSim:
         per env (noise is drawn only for active envs, so an env's stream does not depend on
         its neighbours).
         """
-        cfg = self.config
         offset = self._zero_offset if tau_offset is None else tau_offset
         active = self._active if active is None else active
-        if self._sea.enabled:
-            if self.n_envs == 1:
-                if active[0] and self._noise_end[0] - self._noise_pos[0] < n_steps:
-                    self._refill_noise(0, n_steps, rngs[0])
-            else:
-                short = (self._noise_end - self._noise_pos < n_steps) & active
-                for b in np.flatnonzero(short):
-                    self._refill_noise(int(b), n_steps, rngs[b])
-            noise, noise_pos = self._noise, self._noise_pos
-        else:
-            noise, noise_pos = self._no_noise, self._no_noise_pos
-        parallel = self.num_threads > 1 and self.n_envs > 1
+        noise, noise_pos = self.noise_for(n_steps, rngs, active)
+        parallel = self.parallel
         if parallel:
             import numba
 
@@ -230,7 +219,7 @@ class FormationSim:
         advance(
             self.state,
             n_steps,
-            cfg.dt,
+            self.config.dt,
             self._params,
             offset,
             bool(use_reference),
@@ -240,6 +229,47 @@ class FormationSim:
             self._work,
             parallel,
         )
+
+    @property
+    def packed_params(self) -> np.ndarray:
+        """Plant, model, gains and sea of the kernel calls (:func:`simulator.pack_params`)."""
+        return self._params
+
+    @property
+    def parallel(self) -> bool:
+        """Whether :meth:`step` runs the threaded kernel (num_threads > 1 and several envs)."""
+        return self.num_threads > 1 and self.n_envs > 1
+
+    def noise_for(
+        self,
+        n_steps: int,
+        rngs: Sequence[np.random.Generator],
+        active: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(noise, noise_pos) for a call of ``n_steps`` physics steps: every active env has
+        at least n_steps unread rows, drawn from its own generator when it ran short. Calm
+        seas get a zero block (its position never advances)."""
+        if not self._sea.enabled:
+            return self._no_noise, self._no_noise_pos
+        if self.n_envs == 1:
+            if self._noise_end[0] - self._noise_pos[0] < n_steps and (active is None or active[0]):
+                self._refill_noise(0, n_steps, rngs[0])
+        else:
+            active = self._active if active is None else active
+            short = (self._noise_end - self._noise_pos < n_steps) & active
+            for b in np.flatnonzero(short):
+                self._refill_noise(int(b), n_steps, rngs[b])
+        return self._noise, self._noise_pos
+
+    def kernel_args(self) -> tuple:
+        """The state, path, mask and scratch arrays of a kernel call, in
+        :func:`usv_envs.simulator.advance`'s kernel order (from ``st_eta`` on)."""
+        st = self.state
+        return (
+            st.eta, st.nu, st.mu, st.theta, st.filt, st.sea, st.time, st.energy,
+            st.segments, st.n_segments, st.offsets, st.ctrl, st.kin, st.record,
+            self._active, *self._work,
+        )  # fmt: skip
 
     def _refill_noise(self, b: int, n_steps: int, rng: np.random.Generator) -> None:
         """Keep env b's unused rows and append whole chunks until n_steps rows are ready."""

@@ -147,6 +147,21 @@ class Features:
         )
         self._corridor = -1.0 if cfg.corridor is None else float(cfg.corridor)
         self._zeros = np.zeros((n_envs, n, 2))
+        # The compiled kernel's constant arguments (features_kernel.compute_features order:
+        # lookahead, limits, scales, weights, corridor, observe_dist, observe_coord, frame,
+        # residual) and its output buffers (obs, terms, reason, vessel).
+        self.constants = (
+            self._lookahead,
+            self._limits,
+            self._scales,
+            self._weights,
+            self._corridor,
+            cfg.observe_disturbance_estimate,
+            cfg.observe_coordination,
+            self._frame,
+            cfg.action_mode == "residual",
+        )
+        self.outputs = (self._obs, self._terms, self._reason, self._vessel)
 
     def compute(
         self,
@@ -173,6 +188,7 @@ class Features:
         from usv_envs.envs.features_kernel import compute_features
 
         st = sim.state
+        lookahead, limits, scales, weights, corridor, dist, coord, frame, residual = self.constants
         compute_features(
             st.eta,
             st.nu,
@@ -181,25 +197,30 @@ class Features:
             st.theta,
             st.segments,
             st.n_segments,
-            self._lookahead,
+            lookahead,
             last_action,
-            self._limits,
+            limits,
             energy_rate,
             action_change,
-            self._scales,
-            self._weights,
-            self._corridor,
-            self.cfg.observe_disturbance_estimate,
-            self.cfg.observe_coordination,
+            scales,
+            weights,
+            corridor,
+            dist,
+            coord,
             st.offsets,
-            self._frame,
-            self.cfg.action_mode == "residual",
-            self._obs,
-            self._terms,
-            self._reason,
-            self._vessel,
+            frame,
+            residual,
+            *self.outputs,
         )
+        return self.results()
+
+    def results(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What :meth:`compute` returns, from the buffers the compiled kernel last filled."""
         return self._obs.copy(), self._terms, self._reason > 0, self._reason, self._vessel
+
+    def fresh_obs(self) -> np.ndarray:
+        """A copy of the observations the compiled kernel last wrote."""
+        return self._obs.copy()
 
     # ------------------------------------------------------------------ observations
     def observations(self, sim: FormationSim, last_action: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Mapping
 from typing import Any
 
@@ -10,10 +11,11 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
+from usv_envs.envs.actions import finite_then_clip
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
-from usv_envs.envs.info import INFO_VECTOR_SLICES, InfoGatherer
+from usv_envs.envs.info import INFO_KEYS, INFO_VECTOR_SLICES
+from usv_envs.envs.pipeline import StepPipeline
 from usv_envs.envs.scenario import (
     initial_path_parameters,
     initial_state,
@@ -170,22 +172,18 @@ class FormationParallelEnv(ParallelEnv):
         self.state_space = spaces.Box(
             -OBS_LIMIT, OBS_LIMIT, (n * self.features.obs_dim + 1,), np.float32
         )
-        limits = np.array([cfg.max_thrust, cfg.max_torque])
-        self._residual = cfg.action_mode == "residual"
-        self._action_scale = limits * (np.array(cfg.residual_scales) if self._residual else 1.0)
-        self._last_action = np.zeros((1, n, 2))
+        self._pipeline = StepPipeline(cfg, self.sim, self.features)
         self._obs = np.zeros((1, n, self.features.obs_dim), np.float32)
-        self._energy_prev = np.zeros((1, n))
         self._cycle = 0
-        self._steps_per_action = cfg.steps_per_action
-        self._inv_period = 1.0 / cfg.agent_period
-        self._tau = np.zeros((1, n, 2))  # applied offset of the step [N, N m]
-        self._change = np.zeros((1, n, 2))  # action - previous action
-        self._energy_rate = np.zeros((1, n))
         self._rngs: list[np.random.Generator] = []
         self._agent_set = frozenset(self.possible_agents)
         self._action_shape = (n, 2)
-        self._info = InfoGatherer(1, n)
+        # Keys of a step's per-agent info dict, in the order _infos fills them.
+        self._info_keys = (*INFO_KEYS, *(key for key, _, _ in INFO_VECTOR_SLICES))
+        self._info_keys += ("termination_reason", "terminated_by")
+        self._vector_parts = operator.itemgetter(
+            *(slice(lo, hi) for _, lo, hi in INFO_VECTOR_SLICES)
+        )
         self._trail: list[np.ndarray] = []
         self._renderer = None
         self.np_random: np.random.Generator | None = None
@@ -216,11 +214,10 @@ class FormationParallelEnv(ParallelEnv):
         )
         self.agents = list(self.possible_agents)
         self._cycle = 0
-        self._last_action[:] = 0.0
-        self._energy_prev[:] = 0.0
-        self._obs = self.features.compute(self.sim, self._last_action)[0]
+        self._pipeline.restart(slice(None))
+        self._obs = self._pipeline.observe()
         self._trail = [np.array(self.sim.state.eta[0, :, :2])]
-        infos = self._infos(None, "", -1)
+        infos = self._reset_infos()
         if self.render_mode == "human":
             self.render()
         return self._obs_dict(), infos
@@ -229,24 +226,15 @@ class FormationParallelEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode: call reset() first")
         action = self._validate(actions)[None]
-        record_actions(action, self._action_scale, self._last_action, self._tau, self._change)
-        self.sim.step(self._tau, self._residual, self._steps_per_action, self._rngs)
+        self._obs, terms, reason_b, vessel_b = self._pipeline.step(action, self._rngs, True)
         self._cycle += 1
-        energy_rate_since(
-            self.sim.state.energy, self._energy_prev, self._inv_period, self._energy_rate
-        )
-        self._obs, terms, terminated_b, reason_b, vessel_b = self.features.compute(
-            self.sim, self._last_action, self._energy_rate, self._change
-        )
-        terminated = bool(terminated_b[0])
+        code = int(reason_b[0])
+        terminated = code > 0
         truncated = (not terminated) and self._cycle >= self.max_cycles
-        reason = TERMINATION_REASONS[int(reason_b[0])]
-        by = int(vessel_b[0])
         agents = self.agents
-        obs = self._obs_dict()
-        totals = terms[0, :, -1].tolist()
-        rewards = {a: totals[i] for i, a in enumerate(agents)}
-        infos = self._infos(terms, reason, by)
+        obs = dict(zip(agents, self._obs[0], strict=True))
+        rewards = dict(zip(agents, terms[0, :, -1].tolist(), strict=True))
+        infos = self._infos(TERMINATION_REASONS[code], int(vessel_b[0]))
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         if self.render_mode is not None:
@@ -314,21 +302,33 @@ class FormationParallelEnv(ParallelEnv):
         raise ValueError("actions must be finite arrays of shape (2,)")  # pragma: no cover
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
-        return {a: self._obs[0, i] for i, a in enumerate(self.possible_agents)}
+        return dict(zip(self.possible_agents, self._obs[0], strict=True))
 
-    def _infos(self, terms: np.ndarray | None, reason: str, by: int) -> dict[str, dict]:
-        scalars, keys, vectors = self._info.gather(self.sim.state, terms)
-        rows = scalars[0].tolist()
-        by_name = self.possible_agents[by] if by >= 0 else ""
+    def _infos(self, reason: str, by: int) -> dict[str, dict]:
+        """The per-agent info dicts of the step just taken (keys: ``_info_keys``)."""
+        scalars, _, vectors = self._pipeline.infos()
+        tail = (reason, self.possible_agents[by] if by >= 0 else "")
+        parts = self._vector_parts
+        infos = {}
+        # Each row is a list of floats; the per-agent arrays are views of this step's copy.
+        for agent, row, vector in zip(
+            self.possible_agents, scalars[0].tolist(), vectors[0], strict=True
+        ):
+            row += parts(vector)
+            row += tail
+            infos[agent] = dict(zip(self._info_keys, row, strict=True))
+        return infos
+
+    def _reset_infos(self) -> dict[str, dict]:
+        """The info dicts after a reset: those of a step, without the reward entries."""
+        scalars, keys, vectors = self._pipeline.infos(after_step=False)
+        vector_keys = [key for key, _, _ in INFO_VECTOR_SLICES]
         infos = {}
         for i, agent in enumerate(self.possible_agents):
-            # At reset there are no reward entries: the shorter key tuple ends the zip early.
-            info = dict(zip(keys, rows[i], strict=False))
-            row = vectors[0, i]  # the per-agent arrays are views of this step's copy
-            for key, lo, hi in INFO_VECTOR_SLICES:
-                info[key] = row[lo:hi]
-            info["termination_reason"] = reason
-            info["terminated_by"] = by_name
+            info = dict(zip(keys, scalars[0, i, : len(keys)].tolist(), strict=True))
+            info.update(zip(vector_keys, self._vector_parts(vectors[0, i]), strict=True))
+            info["termination_reason"] = ""
+            info["terminated_by"] = ""
             infos[agent] = info
         return infos
 

@@ -104,4 +104,13 @@ class InfoGatherer:
             self._buf,
             self._vec,
         )
-        return self._buf, INFO_KEYS if n_terms else INFO_SCALARS, self._vec.copy()
+        return self.results(n_terms > 0)
+
+    @property
+    def buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """(scalars, vectors): the buffers :func:`gather_info` fills (``out``, ``out_vec``)."""
+        return self._buf, self._vec
+
+    def results(self, with_terms: bool = True) -> tuple[np.ndarray, tuple, np.ndarray]:
+        """What :meth:`gather` returns, from the buffers :func:`gather_info` last filled."""
+        return self._buf, INFO_KEYS if with_terms else INFO_SCALARS, self._vec.copy()

@@ -9,10 +9,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
+from usv_envs.envs.actions import finite_then_clip
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
-from usv_envs.envs.info import INFO_VECTOR_SLICES, InfoGatherer
+from usv_envs.envs.info import INFO_VECTOR_SLICES
+from usv_envs.envs.pipeline import StepPipeline
 from usv_envs.envs.scenario import (
     initial_path_parameters,
     initial_state,
@@ -69,20 +70,10 @@ class FormationVectorEnv:
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (b, n, self.obs_dim), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (b, n, 2), np.float32)
-        limits = np.array([cfg.max_thrust, cfg.max_torque])
-        self._residual = cfg.action_mode == "residual"
-        self._action_scale = limits * (np.array(cfg.residual_scales) if self._residual else 1.0)
-        self._last_action = np.zeros((b, n, 2))
-        self._energy_prev = np.zeros((b, n))
+        self._pipeline = StepPipeline(cfg, self.sim, self.features)
         self._cycles = np.zeros(b, dtype=np.int64)
         self._obs = np.zeros((b, n, self.obs_dim), np.float32)
         self._rngs: list[np.random.Generator | None] = [None] * b
-        self._steps_per_action = cfg.steps_per_action
-        self._inv_period = 1.0 / cfg.agent_period
-        self._tau = np.zeros((b, n, 2))  # applied offsets of the step [N, N m]
-        self._change = np.zeros((b, n, 2))  # actions - previous actions
-        self._energy_rate = np.zeros((b, n))
-        self._info = InfoGatherer(b, n)
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -100,8 +91,8 @@ class FormationVectorEnv:
             if s is not None or self._rngs[b] is None:
                 self._rngs[b] = seeding.np_random(s)[0]
         self._reset_envs(np.arange(self.num_envs))
-        self._obs = self.features.compute(self.sim, self._last_action)[0]
-        return self._obs.copy(), self._infos(None, np.zeros(self.num_envs, np.int64))
+        self._obs = self._pipeline.observe()
+        return self._obs.copy(), self._infos(np.zeros(self.num_envs, np.int64), after_step=False)
 
     def step(
         self, actions: np.ndarray, diagnostics: bool = True
@@ -117,19 +108,13 @@ class FormationVectorEnv:
         if self._rngs[0] is None:
             raise RuntimeError("call reset() before step()")
         action = self._validate(actions)
-        record_actions(action, self._action_scale, self._last_action, self._tau, self._change)
-        self.sim.step(self._tau, self._residual, self._steps_per_action, self._rngs)
+        obs, terms, reason, vessel = self._pipeline.step(action, self._rngs, diagnostics)
         self._cycles += 1
-        energy_rate_since(
-            self.sim.state.energy, self._energy_prev, self._inv_period, self._energy_rate
-        )
-        obs, terms, terminated, reason, vessel = self.features.compute(
-            self.sim, self._last_action, self._energy_rate, self._change
-        )
         rewards = terms[..., -1].copy()
+        terminated = reason > 0
         truncated = ~terminated & (self._cycles >= self.max_cycles)
         if diagnostics:
-            infos = self._infos(terms, reason, vessel)
+            infos = self._infos(reason, vessel)
         else:
             infos = {"termination_reason": reason.copy(), "terminated_by": vessel.copy()}
         done = terminated | truncated
@@ -142,7 +127,7 @@ class FormationVectorEnv:
                 infos["final_info"]["formation_error"] = self.sim.formation_error
             envs = np.flatnonzero(done)
             self._reset_envs(envs)
-            fresh = self.features.compute(self.sim, self._last_action)[0]
+            fresh = self._pipeline.observe()
             obs[envs] = fresh[envs]
         self._obs = obs
         return obs.copy(), rewards, terminated, truncated, infos
@@ -166,8 +151,7 @@ class FormationVectorEnv:
                 theta0[k] = initial_path_parameters(cfg, self._sim_config, path, eta0[k])
         self.sim.reset(rngs, eta0, nu0, envs=[int(b) for b in envs], theta0=theta0)
         self._cycles[envs] = 0
-        self._last_action[envs] = 0.0
-        self._energy_prev[envs] = 0.0
+        self._pipeline.restart(envs)
 
     def _validate(self, actions: Any) -> np.ndarray:
         expected = (self.num_envs, self.n_vessels, 2)
@@ -185,9 +169,9 @@ class FormationVectorEnv:
         return a
 
     def _infos(
-        self, terms: np.ndarray | None, reason: np.ndarray, vessel: np.ndarray | None = None
+        self, reason: np.ndarray, vessel: np.ndarray | None = None, after_step: bool = True
     ) -> dict[str, Any]:
-        scalars, keys, vectors = self._info.gather(self.sim.state, terms)
+        scalars, keys, vectors = self._pipeline.infos(after_step)
         scalars = scalars.copy()  # every entry is a view of this copy or of ``vectors``
         infos: dict[str, Any] = {key: scalars[..., k] for k, key in enumerate(keys)}
         infos["time"] = scalars[:, 0, 0]  # one time per env

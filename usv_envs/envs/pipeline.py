@@ -1,0 +1,117 @@
+"""The env step shared by the PettingZoo env and the vector env.
+
+Per step: actions in [-1, 1] become the applied offset (full thrust/torque or the residual
+on the reference), the simulation advances ``steps_per_action`` physics steps, the mean
+normalised effort over the step is taken from the energy integral, and the features give
+observations, reward terms and terminations (and, on request, the info scalars).
+
+With the numba backend and a serial kernel all of this is one compiled call
+(:func:`usv_envs.envs.step_kernel.env_step`); otherwise (threaded kernel, numpy reference
+features) the same functions are called one by one. Both give the same numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from usv_envs.envs.actions import energy_rate_since, record_actions
+from usv_envs.envs.config import EnvConfig
+from usv_envs.envs.features import REWARD_TERMS, Features
+from usv_envs.envs.info import InfoGatherer
+from usv_envs.envs.step_kernel import env_step
+from usv_envs.formation_sim import FormationSim
+
+StepOutput = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+class StepPipeline:
+    """Action bookkeeping and the per-step calls for a (B, N) batch.
+
+    Attributes:
+        last_action: (B, N, 2) the previous (clipped) actions, observed by the agents.
+        tau: (B, N, 2) offset applied over the step [N, N m].
+        change: (B, N, 2) action minus previous action (for the action-rate term).
+        info: the info gatherer whose buffers the step fills when asked.
+    """
+
+    def __init__(self, cfg: EnvConfig, sim: FormationSim, features: Features) -> None:
+        b, n = sim.n_envs, sim.n_vessels
+        self.sim = sim
+        self.features = features
+        self.residual = cfg.action_mode == "residual"
+        limits = np.array([cfg.max_thrust, cfg.max_torque])
+        self.action_scale = limits * (np.array(cfg.residual_scales) if self.residual else 1.0)
+        self.steps_per_action = cfg.steps_per_action
+        self.inv_period = 1.0 / cfg.agent_period  # [1/s]
+        self.last_action = np.zeros((b, n, 2))
+        self.tau = np.zeros((b, n, 2))
+        self.change = np.zeros((b, n, 2))
+        self.energy_prev = np.zeros((b, n))  # energy integral at the step start [s]
+        self.energy_rate = np.zeros((b, n))  # its mean rate over the step [1]
+        self.info = InfoGatherer(b, n)
+        self._fused = features.backend == "numba" and not sim.parallel
+        self._n_terms = len(REWARD_TERMS)  # reward columns of the info scalars
+        # env_step's arguments after the first four: the same arrays every step (the
+        # simulation state, the noise excepted, is never reallocated).
+        self._fixed_args = (
+            self.action_scale,
+            self.last_action,
+            self.tau,
+            self.change,
+            self.steps_per_action,
+            sim.config.dt,
+            sim.packed_params,
+            self.residual,
+            *sim.kernel_args(),
+            self.energy_prev,
+            self.inv_period,
+            self.energy_rate,
+            *features.constants,
+            *features.outputs,
+            *self.info.buffers,
+        )
+
+    def restart(self, envs: np.ndarray | slice) -> None:
+        """Forget the previous actions and effort of ``envs`` (after their reset)."""
+        self.last_action[envs] = 0.0
+        self.energy_prev[envs] = 0.0
+
+    def observe(self) -> np.ndarray:
+        """Observations at the current state (after a reset: zero effort and action change)."""
+        return self.features.compute(self.sim, self.last_action)[0]
+
+    def step(
+        self, action: np.ndarray, rngs: Sequence[np.random.Generator], gather_info: bool
+    ) -> StepOutput:
+        """Apply checked (B, N, 2) float64 actions for one env step.
+
+        Returns (obs (a fresh copy), terms, reason, vessel) as :meth:`Features.compute`
+        (terms, reason and vessel are buffers, valid until the next step). With
+        ``gather_info`` the info buffers hold this step's entries (:meth:`infos`).
+        """
+        sim, features = self.sim, self.features
+        n_steps = self.steps_per_action
+        if self._fused:
+            noise, noise_pos = sim.noise_for(n_steps, rngs)
+            info_terms = self._n_terms if gather_info else -1
+            env_step(action, noise, noise_pos, info_terms, *self._fixed_args)
+            return features.fresh_obs(), *features.outputs[1:]
+        record_actions(action, self.action_scale, self.last_action, self.tau, self.change)
+        sim.step(self.tau, self.residual, n_steps, rngs)
+        energy_rate_since(sim.state.energy, self.energy_prev, self.inv_period, self.energy_rate)
+        obs, terms, _, reason, vessel = features.compute(
+            sim, self.last_action, self.energy_rate, self.change
+        )
+        if gather_info:
+            self.info.gather(sim.state, terms)
+        return obs, terms, reason, vessel
+
+    def infos(self, after_step: bool = True) -> tuple[np.ndarray, tuple, np.ndarray]:
+        """(scalars, keys, vectors) as :meth:`InfoGatherer.gather`: those the last
+        ``step(gather_info=True)`` filled, or (``after_step=False``) gathered now, without
+        reward entries (at reset)."""
+        if after_step:
+            return self.info.results()
+        return self.info.gather(self.sim.state, None)
