@@ -93,3 +93,36 @@ def test_compiled_normals_are_numpys_normals_bit_for_bit():
         assert np.array_equal(out, theirs.standard_normal(out.shape))
         assert np.abs(out).max() > 3.7  # past the ziggurat's last layer: the tail branch ran
         assert ours.bit_generator.state == theirs.bit_generator.state
+
+
+def test_batched_refill_draws_numpys_normals_from_each_envs_generator():
+    """refill_noise rebuilds each env's Generator from its address row: the rows it appends
+    are that generator's rng.standard_normal draws, unread rows move to the front, and each
+    generator ends in numpy's state."""
+    import copy
+    import pickle
+
+    from usv_envs.rng_handle import GeneratorTable
+    from usv_envs.sea import refill_noise
+
+    chunk, width = 50, 4
+    noise = np.zeros((3, 2 * chunk, width))
+    noise[1, 40:50] = np.arange(40.0).reshape(10, 4)  # env 1: rows 40..49 unread
+    pos, end = np.array([0, 40, 0]), np.array([0, 50, 0])
+    ours = [np.random.default_rng(s) for s in (1, 2, 3)]
+    theirs = [np.random.default_rng(s) for s in (1, 2, 3)]
+    table = GeneratorTable(3)
+    for b in (0, 1):
+        table.update(b, ours[b])
+    refill_noise(table.rows, np.array([0, 1]), noise, pos, end, chunk, 60)
+    np.testing.assert_array_equal(end, [100, 60, 0])  # env 0: two chunks; env 1: 10 + one
+    np.testing.assert_array_equal(pos, [0, 0, 0])
+    np.testing.assert_array_equal(noise[0], theirs[0].standard_normal((100, width)))
+    np.testing.assert_array_equal(noise[1, :10], np.arange(40.0).reshape(10, 4))
+    np.testing.assert_array_equal(noise[1, 10:60], theirs[1].standard_normal((50, width)))
+    assert not noise[2].any()  # env 2 was not asked for
+    for b in range(3):
+        assert ours[b].bit_generator.state == theirs[b].bit_generator.state
+    # A copy reads the addresses again instead of drawing from the original's generator.
+    for clone in (copy.deepcopy(table), pickle.loads(pickle.dumps(table))):
+        assert not clone.rows.any()

@@ -16,7 +16,8 @@ import numpy as np
 from usv_envs.control import CTRL_FIELDS, C
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
 from usv_envs.paths import Path, paper_path
-from usv_envs.sea import SeaParams, fill_standard_normal, initial_sea_state, sea_params
+from usv_envs.rng_handle import GeneratorTable
+from usv_envs.sea import SeaParams, initial_sea_state, refill_noise, sea_params
 from usv_envs.simulator import (
     RECORD_FIELDS,
     SeaKernelParams,
@@ -140,6 +141,8 @@ class FormationSim:
         self._noise = np.zeros((self.n_envs, self.noise_chunk, self.n_vessels, 2, 3, 2))
         self._noise_pos = np.zeros(self.n_envs, dtype=np.int64)
         self._noise_end = np.zeros(self.n_envs, dtype=np.int64)
+        self._generators = GeneratorTable(self.n_envs)  # address rows of the envs' rngs
+        self._env0 = np.zeros(1, dtype=np.int64)
         self.paths: list[Path] = [config.path] * self.n_envs
         for b in range(self.n_envs):
             self.set_path(b, config.path, config.offsets)
@@ -252,13 +255,31 @@ class FormationSim:
         if not self._sea.enabled:
             return self._no_noise, self._no_noise_pos
         if self.n_envs == 1:
-            if self._noise_end[0] - self._noise_pos[0] < n_steps and (active is None or active[0]):
-                self._refill_noise(0, n_steps, rngs[0])
+            if self._noise_end[0] - self._noise_pos[0] >= n_steps or not (
+                active is None or active[0]
+            ):
+                return self._noise, self._noise_pos
+            short = self._env0
         else:
             active = self._active if active is None else active
-            short = (self._noise_end - self._noise_pos < n_steps) & active
-            for b in np.flatnonzero(short):
-                self._refill_noise(int(b), n_steps, rngs[b])
+            short = np.flatnonzero((self._noise_end - self._noise_pos < n_steps) & active)
+            if short.size == 0:
+                return self._noise, self._noise_pos
+        if n_steps + self.noise_chunk - 1 > self._noise.shape[1]:  # a long call: grow
+            grown = np.zeros((self.n_envs, n_steps + self.noise_chunk, *self._noise.shape[2:]))
+            grown[:, : self._noise.shape[1]] = self._noise
+            self._noise = grown
+        for b in short.tolist():
+            self._generators.update(b, rngs[b])
+        refill_noise(
+            self._generators.rows,
+            short,
+            self._noise,
+            self._noise_pos,
+            self._noise_end,
+            self.noise_chunk,
+            n_steps,
+        )
         return self._noise, self._noise_pos
 
     def kernel_args(self) -> tuple:
@@ -270,24 +291,6 @@ class FormationSim:
             st.segments, st.n_segments, st.offsets, st.ctrl, st.kin, st.record,
             self._active, *self._work,
         )  # fmt: skip
-
-    def _refill_noise(self, b: int, n_steps: int, rng: np.random.Generator) -> None:
-        """Keep env b's unused rows and append whole chunks until n_steps rows are ready."""
-        pos, end = int(self._noise_pos[b]), int(self._noise_end[b])
-        left = end - pos
-        chunks = -(-(n_steps - left) // self.noise_chunk)
-        new_end = left + chunks * self.noise_chunk
-        if new_end > self._noise.shape[1]:  # a step longer than the buffer: grow it
-            grown = np.zeros((self.n_envs, new_end, *self._noise.shape[2:]))
-            grown[:, : self._noise.shape[1]] = self._noise
-            self._noise = grown
-        buf = self._noise[b]
-        buf[:left] = buf[pos:end]
-        # One call draws the same numbers as `chunks` calls of one chunk each (and as numpy's
-        # rng.standard_normal, bit for bit).
-        fill_standard_normal(rng, buf[left:new_end])
-        self._noise_pos[b] = 0
-        self._noise_end[b] = new_end
 
     # ------------------------------------------------------------------ read-outs
     def ctrl(self, name: str) -> np.ndarray:

@@ -19,6 +19,8 @@ import numpy as np
 from numba import njit
 from scipy.linalg import expm
 
+from usv_envs.rng_handle import generator_at
+
 CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
 
 _DEG = math.pi / 180.0
@@ -162,6 +164,35 @@ def fill_standard_normal(rng, out):  # pragma: no cover - compiled
     flat = out.reshape(-1)
     for k in range(flat.shape[0]):
         flat[k] = rng.standard_normal()
+
+
+@njit(cache=True)
+def refill_noise(
+    generators, envs, noise, noise_pos, noise_end, chunk, n_steps
+):  # pragma: no cover - compiled
+    """Make n_steps unread noise rows ready for each env b in ``envs``.
+
+    noise (B, rows, ...) float64 holds env b's unread rows in [noise_pos[b], noise_end[b]);
+    they move to the front and whole chunks of ``chunk`` rows of standard normals, drawn from
+    the generator of address row generators[b] (usv_envs.rng_handle), follow until at least
+    n_steps rows are unread; then noise_pos[b] = 0. The buffer must hold the result (at most
+    n_steps + chunk - 1 rows). The numbers drawn are numpy's ``standard_normal``, bit for
+    bit: one call for k chunks draws what k calls of one chunk would.
+    """
+    for b in envs:
+        pos, end = noise_pos[b], noise_end[b]
+        left = end - pos
+        chunks = -(-(n_steps - left) // chunk)
+        new_end = left + chunks * chunk
+        flat = noise[b].reshape(-1)
+        width = flat.shape[0] // noise.shape[1]  # numbers per row
+        for k in range(left * width):  # forward copy: the source lies ahead
+            flat[k] = flat[pos * width + k]
+        rng = generator_at(generators[b])
+        for k in range(left * width, new_end * width):
+            flat[k] = rng.standard_normal()
+        noise_pos[b] = 0
+        noise_end[b] = new_end
 
 
 def simulate_sea(
