@@ -149,3 +149,26 @@ def test_borrowed_arrays_share_data_and_keep_writes_in_threaded_loops():
     a, c = np.zeros(8, np.int64), np.arange(16.0).reshape(8, 2)
     assert entry(a, c) == 8.0
     assert list(a) == [5] * 8 and list(c[:, 1]) == list(2.0 * c[:, 0])
+
+
+def test_state_fields_tile_the_kernel_buffer_and_copies_keep_it():
+    """The kernels see a SimState as one buffer (simulator.state_views): every float field
+    is a view of it, the fields cover it exactly once, and a copy is a new buffer with the
+    same layout."""
+    from usv_envs.simulator import SimState, state_size
+
+    st = SimState.empty(3, 4, 5)
+    floats = [name for name in SimState._fields if name not in ("n_segments", "buf")]
+    assert sum(getattr(st, name).size for name in floats) == st.buf.size == state_size(3, 4, 5)
+    for k, name in enumerate(floats):
+        view = getattr(st, name)
+        assert view.base is st.buf and view.flags.c_contiguous
+        view[...] = k + 1.0
+    assert np.all(st.buf > 0)  # every entry belongs to some field
+    for k, name in enumerate(floats):  # ... and to only one
+        assert np.all(getattr(st, name) == k + 1.0), name
+    clone = st.copy()
+    assert clone.buf is not st.buf and clone.eta.base is clone.buf
+    np.testing.assert_array_equal(clone.buf, st.buf)
+    clone.eta[0, 0, 0] = -1.0
+    assert clone.buf[0] == -1.0 and st.buf[0] == 1.0

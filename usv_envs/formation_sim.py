@@ -283,14 +283,10 @@ class FormationSim:
         return self._noise, self._noise_pos
 
     def kernel_args(self) -> tuple:
-        """The state, path, mask and scratch arrays of a kernel call, in
-        :func:`usv_envs.simulator.advance`'s kernel order (from ``st_eta`` on)."""
+        """The path counts, mask, buffers and sizes of a kernel call, in the order of
+        :func:`usv_envs.simulator.advance`'s kernel (from ``nseg`` on; all envs active)."""
         st = self.state
-        return (
-            st.eta, st.nu, st.mu, st.theta, st.filt, st.sea, st.time, st.energy,
-            st.segments, st.n_segments, st.offsets, st.ctrl, st.kin, st.record,
-            self._active, *self._work,
-        )  # fmt: skip
+        return (st.n_segments, self._active, st.buf, self._work, self.n_vessels, st.max_segments)
 
     # ------------------------------------------------------------------ read-outs
     def ctrl(self, name: str) -> np.ndarray:

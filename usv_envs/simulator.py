@@ -30,6 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
 
 from usv_envs.borrow import borrowed
 from usv_envs.control import N_CTRL, C, initial_filter_states, reference_control
@@ -150,8 +151,52 @@ def _unpack_params(a):  # pragma: no cover - compiled
     return plant, model, gains, sea
 
 
+@register_jitable(inline="always")
+def state_views(buf, n_envs, n_vessels, max_segments):  # pragma: no cover - also compiled
+    """The float fields of :class:`SimState` (in its order, eta .. offsets) as views of one
+    flat float64 buffer of :func:`state_size` entries. Python and the kernels cut the same
+    views with this one function."""
+    b, n, s = n_envs, n_vessels, max_segments
+    o = 0
+    eta = buf[o : o + b * n * 3].reshape((b, n, 3))
+    o += b * n * 3
+    nu = buf[o : o + b * n * 3].reshape((b, n, 3))
+    o += b * n * 3
+    mu = buf[o : o + b * n * 3].reshape((b, n, 3))
+    o += b * n * 3
+    theta = buf[o : o + b * n].reshape((b, n))
+    o += b * n
+    filt = buf[o : o + b * n * 2].reshape((b, n, 2))
+    o += b * n * 2
+    sea = buf[o : o + b * n * 6].reshape((b, n, 3, 2))
+    o += b * n * 6
+    time = buf[o : o + b]
+    o += b
+    energy = buf[o : o + b * n].reshape((b, n))
+    o += b * n
+    ctrl = buf[o : o + b * n * N_CTRL].reshape((b, n, N_CTRL))
+    o += b * n * N_CTRL
+    kin = buf[o : o + b * n * N_KIN].reshape((b, n, N_KIN))
+    o += b * n * N_KIN
+    record = buf[o : o + b * n * N_RECORD].reshape((b, n, N_RECORD))
+    o += b * n * N_RECORD
+    segments = buf[o : o + b * s * TABLE_FIELDS].reshape((b, s, TABLE_FIELDS))
+    o += b * s * TABLE_FIELDS
+    offsets = buf[o : o + b * n * 2].reshape((b, n, 2))
+    return eta, nu, mu, theta, filt, sea, time, energy, ctrl, kin, record, segments, offsets
+
+
+def state_size(n_envs: int, n_vessels: int, max_segments: int) -> int:
+    """Length of the buffer :func:`state_views` cuts."""
+    per_vessel = 3 + 3 + 3 + 1 + 2 + 6 + 1 + N_CTRL + N_KIN + N_RECORD + 2
+    return n_envs * (n_vessels * per_vessel + 1 + max_segments * TABLE_FIELDS)
+
+
 class SimState(NamedTuple):
     """All mutable arrays of a batch of formation simulations (B envs x N vessels).
+
+    The float fields are views of ``buf`` (:func:`state_views`), which is what the kernels
+    receive: build states with :meth:`empty` or :meth:`copy`, and write into the fields.
 
     ``ctrl`` and ``kin`` always describe the current state: :func:`initialise` and every
     :func:`advance` leave them so, and the next advance starts from them. Change positions,
@@ -170,31 +215,37 @@ class SimState(NamedTuple):
     kin: np.ndarray  # (B, N, N_KIN) geometry at the current state (KIN_FIELDS)
     record: np.ndarray  # (B, N, N_RECORD) records of the last physics step
     segments: np.ndarray  # (B, S, TABLE_FIELDS) path segment tables (padded; paths.segment_table)
-    n_segments: np.ndarray  # (B,) int64
     offsets: np.ndarray  # (B, N, 2) formation offsets [m]
+    n_segments: np.ndarray  # (B,) int64
+    buf: np.ndarray  # every float field above, flat
 
     @classmethod
     def empty(cls, n_envs: int, n_vessels: int, max_segments: int) -> SimState:
-        b, n = n_envs, n_vessels
-        return cls(
-            eta=np.zeros((b, n, 3)),
-            nu=np.zeros((b, n, 3)),
-            mu=np.zeros((b, n, 3)),
-            theta=np.zeros((b, n)),
-            filt=np.zeros((b, n, 2)),
-            sea=np.zeros((b, n, 3, 2)),
-            time=np.zeros(b),
-            energy=np.zeros((b, n)),
-            ctrl=np.zeros((b, n, N_CTRL)),
-            kin=np.zeros((b, n, N_KIN)),
-            record=np.zeros((b, n, N_RECORD)),
-            segments=np.zeros((b, max_segments, TABLE_FIELDS)),
-            n_segments=np.ones(b, dtype=np.int64),
-            offsets=np.zeros((b, n, 2)),
-        )
+        buf = np.zeros(state_size(n_envs, n_vessels, max_segments))
+        views = state_views(buf, n_envs, n_vessels, max_segments)
+        return cls(*views, n_segments=np.ones(n_envs, dtype=np.int64), buf=buf)
+
+    @property
+    def max_segments(self) -> int:
+        return self.segments.shape[1]
 
     def copy(self) -> SimState:
-        return SimState(*(np.array(a) for a in self))
+        b, n = self.eta.shape[:2]
+        new = SimState.empty(b, n, self.max_segments)
+        new.buf[:] = self.buf
+        new.n_segments[:] = self.n_segments
+        return new
+
+
+@register_jitable(inline="always")
+def work_views(work, n_envs):  # pragma: no cover - also compiled
+    """Scratch space of the kernel per env: RK4 start and stage states (B, 2, N_DYN), stage
+    derivatives (B, 4, N_DYN) and sea forces at t, t + dt/2, t + dt (B, 3, 3)."""
+    b = n_envs
+    y = work[: b * 2 * N_DYN].reshape((b, 2, N_DYN))
+    k = work[b * 2 * N_DYN : b * 6 * N_DYN].reshape((b, 4, N_DYN))
+    te = work[b * 6 * N_DYN : b * (6 * N_DYN + 9)].reshape((b, 3, 3))
+    return y, k, te
 
 
 @njit(cache=True, inline="always")
@@ -358,6 +409,8 @@ def _advance_body(
     tau_offset,
     noise,
     noise_pos,
+    nseg,
+    active,
     st_eta,
     st_nu,
     st_mu,
@@ -366,13 +419,11 @@ def _advance_body(
     st_sea,
     st_time,
     st_energy,
-    seg,
-    nseg,
-    offsets,
     ctrl,
     kin,
     record,
-    active,
+    seg,
+    offsets,
     work_y,
     work_k,
     work_te,
@@ -511,13 +562,15 @@ def _advance_body(
             noise_pos[b] += n_steps
 
 
-def _renamed(fn, name: str):
-    """A copy of ``fn`` under another name. numba names a cache file after the function's
-    qualified name and line: two jits of one function (serial and parallel) would share it and
-    each load the other's machine code (seen: the threaded kernel ran serially, and the serial
-    one crashed, in the second process that used the cache)."""
+def _renamed(fn, name: str, **replace_globals):
+    """A copy of ``fn`` under another name (and optionally other globals). numba names a cache
+    file after the function's qualified name and line: two jits of one function (serial and
+    parallel) would share it and each load the other's machine code (seen: the threaded
+    kernel ran serially, and the serial one crashed, in the second process that used the
+    cache)."""
     code = fn.__code__.replace(co_name=name, co_qualname=name)
-    clone = types.FunctionType(code, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    namespace = {**fn.__globals__, **replace_globals} if replace_globals else fn.__globals__
+    clone = types.FunctionType(code, namespace, name, fn.__defaults__, fn.__closure__)
     clone.__qualname__ = name
     clone.__module__ = fn.__module__
     return clone
@@ -531,130 +584,31 @@ _advance_parallel_body = njit(cache=True, parallel=True)(
 
 # The entry points take the packed parameter array (cheap to dispatch) and unpack it before
 # the body; unpacking inside a parallel body trips numba's parfor lowering (tuples of arrays).
-# They also pass every array borrowed (usv_envs.borrow): the inlined laws bind them thousands
-# of times per call, and an atomic reference count per binding took a third of the time.
-# Borrowing happens here and not in the body: inside a parallel body, numba's parfor pass
-# dropped writes to borrowed arrays that were not read again (seen: noise_pos).
-@njit(cache=True)
-def _advance(
-    n_steps,
-    dt,
-    params,
-    use_reference,
-    tau_offset,
-    noise,
-    noise_pos,
-    st_eta,
-    st_nu,
-    st_mu,
-    st_theta,
-    st_filt,
-    st_sea,
-    st_time,
-    st_energy,
-    seg,
-    nseg,
-    offsets,
-    ctrl,
-    kin,
-    record,
-    active,
-    work_y,
-    work_k,
-    work_te,
-):  # pragma: no cover - compiled
+# Likewise they take the state and scratch buffers whole (numba types and unboxes every array
+# argument, about 60 ns apiece) and cut the views here. The views are borrowed
+# (usv_envs.borrow): the inlined laws bind them thousands of times per call, and an atomic
+# reference count per binding took a third of the time. Borrowing happens here and not in
+# the body: inside a parallel body, numba's parfor pass dropped writes to borrowed arrays
+# that were not read again (seen: noise_pos).
+def _advance_entry(
+    n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, nseg, active, buf, work,
+    n_vessels, max_segments,
+):  # pragma: no cover - compiled  # fmt: skip
     plant, model, g, sea_p = _unpack_params(params)
-    _advance_serial_body(
-        n_steps,
-        dt,
-        plant,
-        model,
-        g,
-        sea_p,
-        use_reference,
-        borrowed(tau_offset),
-        borrowed(noise),
-        borrowed(noise_pos),
-        borrowed(st_eta),
-        borrowed(st_nu),
-        borrowed(st_mu),
-        borrowed(st_theta),
-        borrowed(st_filt),
-        borrowed(st_sea),
-        borrowed(st_time),
-        borrowed(st_energy),
-        borrowed(seg),
-        borrowed(nseg),
-        borrowed(offsets),
-        borrowed(ctrl),
-        borrowed(kin),
-        borrowed(record),
-        borrowed(active),
-        borrowed(work_y),
-        borrowed(work_k),
-        borrowed(work_te),
-    )
+    n_envs = nseg.shape[0]
+    state = state_views(borrowed(buf), n_envs, n_vessels, max_segments)
+    scratch = work_views(borrowed(work), n_envs)
+    _body(  # noqa: F821 - each clone binds its own body (see _renamed below)
+        n_steps, dt, plant, model, g, sea_p, use_reference, borrowed(tau_offset),
+        borrowed(noise), borrowed(noise_pos), borrowed(nseg), borrowed(active),
+        *(state + scratch),
+    )  # fmt: skip
 
 
-@njit(cache=True)
-def _advance_parallel(
-    n_steps,
-    dt,
-    params,
-    use_reference,
-    tau_offset,
-    noise,
-    noise_pos,
-    st_eta,
-    st_nu,
-    st_mu,
-    st_theta,
-    st_filt,
-    st_sea,
-    st_time,
-    st_energy,
-    seg,
-    nseg,
-    offsets,
-    ctrl,
-    kin,
-    record,
-    active,
-    work_y,
-    work_k,
-    work_te,
-):  # pragma: no cover - compiled
-    plant, model, g, sea_p = _unpack_params(params)
-    _advance_parallel_body(
-        n_steps,
-        dt,
-        plant,
-        model,
-        g,
-        sea_p,
-        use_reference,
-        borrowed(tau_offset),
-        borrowed(noise),
-        borrowed(noise_pos),
-        borrowed(st_eta),
-        borrowed(st_nu),
-        borrowed(st_mu),
-        borrowed(st_theta),
-        borrowed(st_filt),
-        borrowed(st_sea),
-        borrowed(st_time),
-        borrowed(st_energy),
-        borrowed(seg),
-        borrowed(nseg),
-        borrowed(offsets),
-        borrowed(ctrl),
-        borrowed(kin),
-        borrowed(record),
-        borrowed(active),
-        borrowed(work_y),
-        borrowed(work_k),
-        borrowed(work_te),
-    )
+_advance = njit(cache=True)(_renamed(_advance_entry, "_advance", _body=_advance_serial_body))
+_advance_parallel = njit(cache=True)(
+    _renamed(_advance_entry, "_advance_parallel", _body=_advance_parallel_body)
+)
 
 
 @njit(cache=True, inline="always")
@@ -674,11 +628,12 @@ def _sea_samples(sea_p, sea, noise, b, i, row, te):  # pragma: no cover - compil
 
 
 @njit(cache=True)
-def _initialise(
-    model, g, st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin, record, envs
-):  # pragma: no cover - compiled
+def _initialise(model, g, buf, nseg, n_vessels, max_segments, envs):  # pragma: no cover - compiled
     """Start observers (tau_hat = 0) and r_d filters at rest, then evaluate the controller."""
-    n = st_eta.shape[1]
+    st = state_views(buf, nseg.shape[0], n_vessels, max_segments)
+    st_eta, st_nu, st_mu, st_theta, st_filt = st[0], st[1], st[2], st[3], st[4]
+    ctrl, kin, record, seg, offsets = st[8], st[9], st[10], st[11], st[12]
+    n = n_vessels
     no_offset = np.zeros((1, 1, 2))
     for b in envs:
         for i in range(n):
@@ -725,27 +680,13 @@ def initialise(
     controller there. Positions, velocities, theta, sea and paths must already be set."""
     envs = np.arange(state.eta.shape[0]) if envs is None else np.asarray(envs, dtype=np.int64)
     _initialise(
-        model,
-        gains,
-        state.eta,
-        state.nu,
-        state.mu,
-        state.theta,
-        state.filt,
-        state.segments,
-        state.n_segments,
-        state.offsets,
-        state.ctrl,
-        state.kin,
-        state.record,
-        envs,
+        model, gains, state.buf, state.n_segments, state.eta.shape[1], state.max_segments, envs
     )
 
 
-def work_arrays(n_envs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Scratch space of :func:`advance` for n_envs envs: RK4 start and stage states,
-    stage derivatives and sea forces per env."""
-    return np.zeros((n_envs, 2, N_DYN)), np.zeros((n_envs, 4, N_DYN)), np.zeros((n_envs, 3, 3))
+def work_arrays(n_envs: int) -> np.ndarray:
+    """Scratch space of :func:`advance` for n_envs envs (flat; :func:`work_views`)."""
+    return np.zeros(n_envs * (6 * N_DYN + 9))
 
 
 def advance(
@@ -758,7 +699,7 @@ def advance(
     noise: np.ndarray,
     noise_pos: np.ndarray,
     active: np.ndarray,
-    work: tuple[np.ndarray, np.ndarray, np.ndarray],
+    work: np.ndarray,
     parallel: bool = False,
 ) -> None:
     """Advance every active env of ``state`` by ``n_steps`` physics steps, in place.
@@ -772,7 +713,7 @@ def advance(
         noise_pos: (B,) int64 first unread row per env; advanced by n_steps for active envs
             when the sea is enabled.
         active: (B,) bool, envs to step.
-        work: scratch arrays of :func:`work_arrays` for B envs (no allocation per call).
+        work: scratch buffer of :func:`work_arrays` for B envs (no allocation per call).
         parallel: step envs on numba's threads (``numba.set_num_threads`` sets how many).
     """
     kernel = _advance_parallel if parallel else _advance
@@ -784,20 +725,10 @@ def advance(
         tau_offset,
         noise,
         noise_pos,
-        state.eta,
-        state.nu,
-        state.mu,
-        state.theta,
-        state.filt,
-        state.sea,
-        state.time,
-        state.energy,
-        state.segments,
         state.n_segments,
-        state.offsets,
-        state.ctrl,
-        state.kin,
-        state.record,
         active,
-        *work,
+        state.buf,
+        work,
+        state.eta.shape[1],
+        state.max_segments,
     )

@@ -17,7 +17,7 @@ from numba import njit
 from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.features_kernel import compute_features
 from usv_envs.envs.info import gather_info
-from usv_envs.simulator import _advance
+from usv_envs.simulator import _advance, state_views
 
 
 @njit(cache=True)
@@ -34,24 +34,12 @@ def env_step(
     dt,
     params,
     use_reference,
-    eta,
-    nu,
-    mu,
-    theta,
-    filt,
-    sea,
-    time,
-    energy,
-    seg,
     nseg,
-    offsets,
-    ctrl,
-    kin,
-    record,
     active,
-    work_y,
-    work_k,
-    work_te,
+    buf,
+    work,
+    n_vessels,
+    max_segments,
     energy_prev,
     inv_period,
     energy_rate,
@@ -73,9 +61,9 @@ def env_step(
 ):  # pragma: no cover - compiled
     """The env step of ``record_actions``, ``simulator._advance``, ``energy_rate_since``,
     ``compute_features`` and, when ``info_terms`` >= 0, ``gather_info`` (with that many
-    reward terms), in that order, with their arguments (see each). The arguments that change
-    from step to step come first; the rest are the same arrays every step
-    (:attr:`usv_envs.envs.pipeline.StepPipeline` builds them once)."""
+    reward terms), in that order, with their arguments (see each; ``buf`` is the state
+    buffer of ``simulator.state_views``). The arguments that change from step to step come
+    first; the rest are the same arrays every step (StepPipeline builds them once)."""
     record_actions(action, action_scale, last_action, tau, change)
     _advance(
         n_steps,
@@ -85,25 +73,16 @@ def env_step(
         tau,
         noise,
         noise_pos,
-        eta,
-        nu,
-        mu,
-        theta,
-        filt,
-        sea,
-        time,
-        energy,
-        seg,
         nseg,
-        offsets,
-        ctrl,
-        kin,
-        record,
         active,
-        work_y,
-        work_k,
-        work_te,
+        buf,
+        work,
+        n_vessels,
+        max_segments,
     )
+    st = state_views(buf, nseg.shape[0], n_vessels, max_segments)
+    eta, nu, mu, theta, time, energy = st[0], st[1], st[2], st[3], st[6], st[7]
+    ctrl, record, seg, offsets = st[8], st[10], st[11], st[12]
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
     compute_features(
         eta,
