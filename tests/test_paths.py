@@ -99,6 +99,37 @@ def test_projection():
     assert p.project((-1000, 200), offset=(0, 100)) == pytest.approx(0.0, abs=1e-9)
 
 
+def _project_numpy(path, point, offset, frame, s_range):
+    """The projection as numpy computes it (the reference of the compiled one)."""
+    lo, hi = (0.0, path.length) if s_range is None else s_range
+    grid = np.arange(lo, hi + 1.0, 1.0)
+    ev = path.evaluate(grid, offset, frame)
+    d2 = (ev["x"] - point[0]) ** 2 + (ev["y"] - point[1]) ** 2
+    s = float(grid[int(np.argmin(d2))])
+    for _ in range(4):
+        e = path.evaluate(s, offset, frame)
+        chi = float(e["chi"])
+        along = math.cos(chi) * (point[0] - e["x"]) + math.sin(chi) * (point[1] - e["y"])
+        s = min(max(s + float(along) / max(float(e["speed_factor"]), 1e-6), lo), hi)
+    return s
+
+
+def test_compiled_projection_equals_the_numpy_search_bit_for_bit():
+    from usv_envs.envs.config import EnvConfig
+    from usv_envs.envs.scenario import random_path
+
+    rng = np.random.default_rng(0)
+    cfg = EnvConfig.from_kwargs({"scenario": "random"})
+    for trial in range(40):
+        path = random_path(cfg, rng) if trial % 4 else paper_path()
+        point = rng.uniform(-1500, 1500, 2)
+        offset = tuple(rng.uniform(-100, 100, 2))
+        frame = ("earth", "path")[trial % 2]
+        s_range = None if trial % 3 else (-90.0, 90.0)
+        ours = path.project(point, offset, frame, s_range=s_range)
+        assert ours == _project_numpy(path, point, offset, frame, s_range)
+
+
 def test_path_pickles_and_compares():
     import pickle
 

@@ -197,6 +197,27 @@ def _evaluate(seg, nseg, s, ox, oy, frame, out):  # pragma: no cover - compiled
         out[k, 4] = sf
 
 
+@njit(cache=True)
+def _project(seg, nseg, grid, px, py, ox, oy, frame, lo, hi):  # pragma: no cover - compiled
+    """Path.project: the grid point nearest to (px, py), then four along-track Newton steps
+    clipped to [lo, hi] (one call: the numpy version cost about 45 us per projection)."""
+    best, best_d2 = 0, np.inf
+    for k in range(grid.shape[0]):
+        x, y, _, _, _ = offset_path_point(seg, nseg, grid[k], ox, oy, frame)
+        d2 = (x - px) ** 2 + (y - py) ** 2
+        if d2 != d2:  # np.argmin's choice: the first NaN, else the first minimum
+            best = k
+            break
+        if d2 < best_d2:
+            best, best_d2 = k, d2
+    s = grid[best]
+    for _ in range(4):
+        x, y, chi, _, sf = offset_path_point(seg, nseg, s, ox, oy, frame)
+        along = math.cos(chi) * (px - x) + math.sin(chi) * (py - y)
+        s = min(max(s + along / max(sf, 1e-6), lo), hi)
+    return s
+
+
 class Path:
     """A piecewise line/arc path with arc-length parameter s [m].
 
@@ -310,16 +331,12 @@ class Path:
         """
         lo, hi = (0.0, self.length) if s_range is None else s_range
         grid = np.arange(lo, hi + resolution, resolution)
-        ev = self.evaluate(grid, offset, frame)
-        d2 = (ev["x"] - point[0]) ** 2 + (ev["y"] - point[1]) ** 2
-        s = float(grid[int(np.argmin(d2))])
-        for _ in range(4):
-            e = self.evaluate(s, offset, frame)
-            along = math.cos(e["chi"]) * (point[0] - e["x"]) + math.sin(e["chi"]) * (
-                point[1] - e["y"]
-            )
-            s = min(max(s + along / max(float(e["speed_factor"]), 1e-6), lo), hi)
-        return s
+        px, py = float(point[0]), float(point[1])
+        ox, oy = float(offset[0]), float(offset[1])
+        frame_code = _frame_code(frame)
+        return _project(
+            self.table, self.n_segments, grid, px, py, ox, oy, frame_code, float(lo), float(hi)
+        )
 
     def __repr__(self) -> str:
         return f"Path(name={self.name!r}, segments={self.n_segments}, length={self.length:.1f} m)"
