@@ -5,6 +5,7 @@ from training import bench
 
 def test_bench_functions_run_and_report_positive_rates():
     assert bench.bench_parallel("residual", 20) > 0
+    assert bench.bench_parallel("full", 20, diagnostics=False) > 0
     assert bench.bench_vector(4, 3, 200) > 0
     pendulum = bench.bench_pendulum(20)
     assert pendulum is None or pendulum > 0
@@ -15,6 +16,7 @@ def test_bench_functions_run_and_report_positive_rates():
 def test_bench_table_lists_every_measurement():
     result = {
         "parallel_env_steps_per_s": {"full": 1.0, "residual": 2.0},
+        "parallel_env_steps_per_s_no_diagnostics": {"full": 9.0, "residual": 10.0},
         "vector_vessel_steps_per_s": {"1": 3.0},
         "vector_threads": 2,
         "vector_vessel_steps_per_s_threaded": {"1024": 4.0},
@@ -23,11 +25,14 @@ def test_bench_table_lists_every_measurement():
         "pendulum_v1_steps_per_s": 6.0,
         "ratio_parallel_full_to_mpe2": None,
         "ratio_parallel_full_to_pendulum": 0.5,
+        "ratio_parallel_full_no_diagnostics_to_mpe2": None,
         "ppo": {"env_share": 0.25, "ppo_steps_per_s": 7.0},
         "ppo_threaded": {"env_share": 0.125, "ppo_steps_per_s": 8.0, "num_threads": 2},
     }
     table = bench.format_table(result)
     assert "| ParallelEnv, 3 vessels, residual mode | 2 env steps/s |" in table
+    assert "| ParallelEnv, 3 vessels, full mode, diagnostics=False | 9 env steps/s |" in table
+    assert "| ParallelEnv full / MPE2 (diagnostics=False) | n/a |" in table
     assert "2 numba threads" in table and "25.0 %" in table and "0.50x" in table
     assert "envs on 2 numba threads: env share | 12.5 % (8 vessel-steps/s)" in table
 

@@ -107,3 +107,18 @@ def test_registration_is_idempotent():
 def test_path_following_fixes_n_vessels():
     with pytest.raises(ValueError, match="n_vessels is fixed"):
         gymnasium.make("USVPathFollowing-v0", n_vessels=3)
+
+
+@pytest.mark.parametrize("mode", ["full", "residual"])
+def test_diagnostics_off_passes_the_checkers(mode):
+    from gymnasium.utils.env_checker import check_env
+
+    kwargs = {"action_mode": mode, "scenario": "random", "diagnostics": False}
+    parallel_api_test(formation_v0.parallel_env(**kwargs), num_cycles=100)
+    for env_id in sorted(usv_envs.ENV_IDS):
+        env = gymnasium.make(f"usv_envs:{env_id}", **kwargs)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_env(env.unwrapped, skip_render_check=True)
+        _, info = env.reset(seed=0)
+        assert "termination_reason" in info

@@ -143,6 +143,35 @@ def test_step_info_contents():
     assert info["cross_track_error"] == pytest.approx(-100, abs=5)  # starts 100 m right of its path
 
 
+@pytest.mark.parametrize("mode", ["full", "residual"])
+def test_diagnostics_off_changes_only_the_infos(mode):
+    # corridor=15 m: the random starts (30 m scatter) leave it in some episodes
+    kwargs = {"action_mode": mode, "scenario": "random", "corridor": 15.0, "max_cycles": 60}
+    full = formation_v0.parallel_env(**kwargs)
+    lean = formation_v0.parallel_env(**kwargs, diagnostics=False)
+    actions = np.random.default_rng(5).uniform(-1, 1, (400, 3, 2))
+    _, info = lean.reset(seed=3)
+    full.reset(seed=3)
+    assert info == {a: {"termination_reason": "", "terminated_by": ""} for a in lean.agents}
+    reasons = set()
+    for a in actions:
+        step = {agent: a[i] for i, agent in enumerate(full.agents)}
+        out_full, out_lean = full.step(step), lean.step(step)
+        for x, y in zip(out_full[:4], out_lean[:4], strict=True):
+            assert x.keys() == y.keys()
+            for agent in x:
+                np.testing.assert_array_equal(x[agent], y[agent])
+        for agent, info in out_lean[4].items():
+            assert info.keys() == {"termination_reason", "terminated_by"}
+            for key, value in info.items():
+                assert value == out_full[4][agent][key]
+            reasons.add(info["termination_reason"])
+        if not full.agents:
+            full.reset()
+            lean.reset()
+    assert {"", "corridor"} <= reasons  # steps that went on and steps that terminated
+
+
 def _reproduction(horizon):
     parser = argparse.ArgumentParser()
     add_arguments(parser)

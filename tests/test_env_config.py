@@ -35,6 +35,7 @@ def test_unknown_key_lists_the_valid_ones():
         ({"random_radius": (400, 100)}, "random_radius"),
         ({"render_mode": "ascii"}, "render_mode"),
         ({"observer": "yes"}, "observer"),
+        ({"diagnostics": 0}, "diagnostics=0: must be a bool"),
         ({"lookahead": ()}, "lookahead"),
         ({"sea_scale": -1}, "sea_scale"),
         ({"w_formation": "high"}, "w_formation"),

@@ -166,15 +166,19 @@ def test_sea_noise_stream_does_not_depend_on_how_steps_are_grouped(calls):
     np.testing.assert_array_equal(run(calls), run([1] * 120))
 
 
-def test_step_without_diagnostics_returns_the_same_arrays_and_final_entries():
+@pytest.mark.parametrize("by_constructor", [False, True])
+def test_step_without_diagnostics_returns_the_same_arrays_and_final_entries(by_constructor):
     kwargs = {"scenario": "random", "max_cycles": 7}
-    full, lean = FormationVectorEnv(3, **kwargs), FormationVectorEnv(3, **kwargs)
+    full = FormationVectorEnv(3, **kwargs)
+    lean = FormationVectorEnv(3, **kwargs, diagnostics=not by_constructor)
     full.reset(seed=4)
-    lean.reset(seed=4)
+    _, reset_info = lean.reset(seed=4)
+    assert ("cross_track_error" in reset_info) != by_constructor
     actions = np.random.default_rng(0).uniform(-1, 1, (16, 3, 3, 2))
     ended = 0
     for a in actions:
-        out_full, out_lean = full.step(a), lean.step(a, diagnostics=False)
+        out_full = full.step(a)
+        out_lean = lean.step(a) if by_constructor else lean.step(a, diagnostics=False)
         for x, y in zip(out_full[:4], out_lean[:4], strict=True):
             np.testing.assert_array_equal(x, y)
         info, short = out_full[4], out_lean[4]
@@ -188,6 +192,7 @@ def test_step_without_diagnostics_returns_the_same_arrays_and_final_entries():
             for key in ("termination_reason", "terminated_by", "formation_error"):
                 np.testing.assert_array_equal(info["final_info"][key], short["final_info"][key])
     assert ended == 2
+    assert "cross_track_error" in lean.step(actions[0], diagnostics=True)[4]
 
 
 def _info_equal(a, b):

@@ -40,10 +40,10 @@ def _rate(step, n_calls: int, repeats: int = 3) -> float:
     return best
 
 
-def bench_parallel(mode: str, n_calls: int) -> float:
+def bench_parallel(mode: str, n_calls: int, diagnostics: bool = True) -> float:
     from usv_envs import formation_v0
 
-    env = formation_v0.parallel_env(action_mode=mode, max_cycles=10**9)
+    env = formation_v0.parallel_env(action_mode=mode, max_cycles=10**9, diagnostics=diagnostics)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [
@@ -170,6 +170,9 @@ def run(quick: bool, ppo: bool) -> dict[str, Any]:
             "platform": platform.platform(),
         },
         "parallel_env_steps_per_s": {m: bench_parallel(m, n) for m in ("full", "residual")},
+        "parallel_env_steps_per_s_no_diagnostics": {
+            m: bench_parallel(m, n, diagnostics=False) for m in ("full", "residual")
+        },
         "vector_vessel_steps_per_s": {},
         "vector_scaling_vessel_steps_per_s": {},
     }
@@ -193,6 +196,8 @@ def run(quick: bool, ppo: bool) -> dict[str, Any]:
     ours = result["parallel_env_steps_per_s"]
     result["ratio_parallel_full_to_mpe2"] = ours["full"] / mpe if mpe else None
     result["ratio_parallel_full_to_pendulum"] = ours["full"] / pendulum if pendulum else None
+    lean = result["parallel_env_steps_per_s_no_diagnostics"]["full"]
+    result["ratio_parallel_full_no_diagnostics_to_mpe2"] = lean / mpe if mpe else None
     result["ppo"] = bench_ppo_share(int(200_000 * scale)) if ppo else None
     result["ppo_threaded"] = (
         bench_ppo_share(int(200_000 * scale), num_threads=threads) if ppo and threads > 1 else None
@@ -207,6 +212,10 @@ def format_table(r: dict[str, Any]) -> str:
     lines = ["| measurement | rate |", "|---|---|"]
     for mode, v in r["parallel_env_steps_per_s"].items():
         lines.append(f"| ParallelEnv, 3 vessels, {mode} mode | {f(v)} env steps/s |")
+    for mode, v in r.get("parallel_env_steps_per_s_no_diagnostics", {}).items():
+        lines.append(
+            f"| ParallelEnv, 3 vessels, {mode} mode, diagnostics=False | {f(v)} env steps/s |"
+        )
     for k, v in r["vector_vessel_steps_per_s"].items():
         lines.append(
             f"| FormationVectorEnv, residual, num_envs={k}, 3 vessels | {f(v)} vessel-steps/s |"
@@ -224,7 +233,10 @@ def format_table(r: dict[str, Any]) -> str:
     for key, label in (
         ("ratio_parallel_full_to_mpe2", "MPE2"),
         ("ratio_parallel_full_to_pendulum", "Pendulum-v1"),
+        ("ratio_parallel_full_no_diagnostics_to_mpe2", "MPE2 (diagnostics=False)"),
     ):
+        if key not in r:
+            continue
         v = r[key]
         lines.append(f"| ParallelEnv full / {label} | {'n/a' if v is None else f'{v:.2f}x'} |")
     if r["ppo"]:

@@ -77,6 +77,7 @@ class EnvConfig:
     random_heading_spread: float = 30.0  # initial heading scatter [deg]
     random_speed: tuple[float, float] = (6.0, 10.0)  # initial surge speed [m/s]
     render_mode: str | None = None
+    diagnostics: bool = True  # per-step info diagnostics; False: termination entries only
     num_threads: int = 1  # numba threads over sub-envs (vector env); keep 1 beside torch
     backend: str = "numba"  # observation/reward computation: numba (fast) | numpy (reference)
 
@@ -243,7 +244,7 @@ class EnvConfig:
         interval("random_speed", 0.0, 20.0)
         if not isinstance(self.observer, bool):
             fail("observer", "must be a bool")
-        for name in ("observe_disturbance_estimate", "observe_coordination"):
+        for name in ("observe_disturbance_estimate", "observe_coordination", "diagnostics"):
             if not isinstance(getattr(self, name), bool):
                 fail(name, "must be a bool")
         try:

@@ -121,6 +121,16 @@ class FormationParallelEnv(ParallelEnv):
     (``corridor``, ``spin_out``, ``overspeed``, ``non_finite``) and ``info["terminated_by"]``
     names the vessel.
 
+    ## Info
+
+    Per agent, after ``reset`` and every step (``usv_envs.envs.info`` lists them with units):
+    ``time``, ``cross_track_error``, ``along_track_error``, ``formation_error``,
+    ``heading_error``, ``speed``, ``control_energy``, the reward terms ``reward_<term>``
+    (after a step), the arrays ``tau``, ``tau_reference``, ``disturbance``,
+    ``disturbance_estimate`` and ``external_disturbance``, and ``termination_reason`` and
+    ``terminated_by``. With ``diagnostics=False`` only the last two: a training loop that
+    logs nothing else saves the cost of gathering the rest (about a third of a step).
+
     ## Arguments
 
     Flat keyword arguments, validated at construction (an unknown key raises an error that
@@ -134,7 +144,8 @@ class FormationParallelEnv(ParallelEnv):
     ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
     ``termination_penalty``, ``observe_disturbance_estimate``, ``observe_coordination``,
     ``error_obs_scale``, ``lookahead``, ``random_*``
-    ranges, ``render_mode`` (human | rgb_array), ``backend`` (numba | numpy reference).
+    ranges, ``render_mode`` (human | rgb_array), ``diagnostics`` (True; see Info),
+    ``backend`` (numba | numpy reference).
     See ``usv_envs.envs.config.EnvConfig``.
 
     ## Version History
@@ -217,7 +228,7 @@ class FormationParallelEnv(ParallelEnv):
         self._pipeline.restart(slice(None))
         self._obs = self._pipeline.observe()
         self._trail = [np.array(self.sim.state.eta[0, :, :2])]
-        infos = self._reset_infos()
+        infos = self._reset_infos() if cfg.diagnostics else self._lean_infos("", -1)
         if self.render_mode == "human":
             self.render()
         return self._obs_dict(), infos
@@ -226,7 +237,8 @@ class FormationParallelEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode: call reset() first")
         action = self._validate(actions)[None]
-        self._obs, terms, reason_b, vessel_b = self._pipeline.step(action, self._rngs, True)
+        diagnostics = self.cfg.diagnostics
+        self._obs, terms, reason_b, vessel_b = self._pipeline.step(action, self._rngs, diagnostics)
         self._cycle += 1
         code = int(reason_b[0])
         terminated = code > 0
@@ -234,7 +246,11 @@ class FormationParallelEnv(ParallelEnv):
         agents = self.agents
         obs = dict(zip(agents, self._obs[0], strict=True))
         rewards = dict(zip(agents, terms[0, :, -1].tolist(), strict=True))
-        infos = self._infos(TERMINATION_REASONS[code], int(vessel_b[0]))
+        by = int(vessel_b[0])
+        if diagnostics:
+            infos = self._infos(TERMINATION_REASONS[code], by)
+        else:
+            infos = self._lean_infos(TERMINATION_REASONS[code], by)
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         if self.render_mode is not None:
@@ -318,6 +334,11 @@ class FormationParallelEnv(ParallelEnv):
             row += tail
             infos[agent] = dict(zip(self._info_keys, row, strict=True))
         return infos
+
+    def _lean_infos(self, reason: str, by: int) -> dict[str, dict]:
+        """The info dicts with ``diagnostics=False``: the termination entries only."""
+        name = self.possible_agents[by] if by >= 0 else ""
+        return {a: {"termination_reason": reason, "terminated_by": name} for a in self.agents}
 
     def _reset_infos(self) -> dict[str, dict]:
         """The info dicts after a reset: those of a step, without the reward entries."""

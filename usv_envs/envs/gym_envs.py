@@ -135,8 +135,10 @@ class USVFormationEnv(_ParallelBacked):
 
     def _info(self, infos: dict) -> dict:
         first = infos[self.agents[0]]
-        info: dict[str, Any] = {"agents": infos, "time": first["time"]}
-        info["termination_reason"] = first["termination_reason"]
+        info: dict[str, Any] = {"agents": infos, "termination_reason": first["termination_reason"]}
+        if "time" not in first:  # diagnostics=False: nothing to average
+            return info
+        info["time"] = first["time"]
         for key in ("cross_track_error", "formation_error"):
             info[f"mean_abs_{key}"] = float(np.mean([abs(infos[a][key]) for a in self.agents]))
         for key in first:

@@ -92,31 +92,34 @@ class FormationVectorEnv:
                 self._rngs[b] = seeding.np_random(s)[0]
         self._reset_envs(np.arange(self.num_envs))
         self._obs = self._pipeline.observe()
-        return self._obs.copy(), self._infos(np.zeros(self.num_envs, np.int64), after_step=False)
+        no_reason = np.zeros(self.num_envs, np.int64)
+        if not self.cfg.diagnostics:
+            return self._obs.copy(), self._lean_infos(no_reason, np.full(self.num_envs, -1))
+        return self._obs.copy(), self._infos(no_reason, after_step=False)
 
     def step(
-        self, actions: np.ndarray, diagnostics: bool = True
+        self, actions: np.ndarray, diagnostics: bool | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every sub-env; see the class docstring.
 
-        ``diagnostics=False`` leaves out the per-step diagnostic arrays (errors, reward terms,
-        forces): ``infos`` then holds ``termination_reason``, ``terminated_by`` and
-        ``_final``, and where a sub-env ended, ``final_obs`` and a ``final_info`` with those
-        two keys and ``formation_error``. The arrays returned are the same. Training loops
-        that read nothing else (the SB3 bridge) save the cost of gathering them.
+        ``diagnostics=False`` (default: the constructor's ``diagnostics``, True) leaves out
+        the per-step diagnostic arrays (errors, reward terms, forces): ``infos`` then holds
+        ``termination_reason``, ``terminated_by`` and ``_final``, and where a sub-env ended,
+        ``final_obs`` and a ``final_info`` with those two keys and ``formation_error``. The
+        arrays returned are the same. Training loops that read nothing else (the SB3 bridge)
+        save the cost of gathering them.
         """
         if self._rngs[0] is None:
             raise RuntimeError("call reset() before step()")
         action = self._validate(actions)
+        if diagnostics is None:
+            diagnostics = self.cfg.diagnostics
         obs, terms, reason, vessel = self._pipeline.step(action, self._rngs, diagnostics)
         self._cycles += 1
         rewards = terms[..., -1].copy()
         terminated = reason > 0
         truncated = ~terminated & (self._cycles >= self.max_cycles)
-        if diagnostics:
-            infos = self._infos(reason, vessel)
-        else:
-            infos = {"termination_reason": reason.copy(), "terminated_by": vessel.copy()}
+        infos = self._infos(reason, vessel) if diagnostics else self._lean_infos(reason, vessel)
         done = terminated | truncated
         infos["_final"] = done
         if done.any():
@@ -167,6 +170,10 @@ class FormationVectorEnv:
             got = a[env, vessel].tolist()
             raise ValueError(f"actions must be finite: env {env}, agent usv_{vessel} got {got}")
         return a
+
+    @staticmethod
+    def _lean_infos(reason: np.ndarray, vessel: np.ndarray) -> dict[str, Any]:
+        return {"termination_reason": reason.copy(), "terminated_by": vessel.copy()}
 
     def _infos(
         self, reason: np.ndarray, vessel: np.ndarray | None = None, after_step: bool = True
