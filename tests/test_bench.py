@@ -21,7 +21,8 @@ def test_bench_table_lists_every_measurement():
         "vector_threads": 2,
         "vector_vessel_steps_per_s_threaded": {"1024": 4.0},
         "vector_scaling_vessel_steps_per_s": {"3": 5.0},
-        "mpe2_simple_spread_v3_steps_per_s": None,
+        "mpe2_env": "simple_spread_v3",
+        "mpe2_simple_spread_steps_per_s": None,
         "pendulum_v1_steps_per_s": 6.0,
         "ratio_parallel_full_to_mpe2": None,
         "ratio_parallel_full_to_pendulum": 0.5,
@@ -33,6 +34,7 @@ def test_bench_table_lists_every_measurement():
     assert "| ParallelEnv, 3 vessels, residual mode | 2 env steps/s |" in table
     assert "| ParallelEnv, 3 vessels, full mode, diagnostics=False | 9 env steps/s |" in table
     assert "| ParallelEnv full / MPE2 (diagnostics=False) | n/a |" in table
+    assert "| MPE2 simple_spread_v3 (parallel) | n/a steps/s |" in table
     assert "2 numba threads" in table and "25.0 %" in table and "0.50x" in table
     assert "envs on 2 numba threads: env share | 12.5 % (8 vessel-steps/s)" in table
 

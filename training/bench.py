@@ -29,14 +29,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-ppo", action="store_true", help="skip the SB3 PPO share measurement")
 
 
-def _rate(step, n_calls: int, repeats: int = 3) -> float:
-    """Best-of-``repeats`` calls per second of ``step(k)`` over ``n_calls`` calls."""
+def _rate(step, n_calls: int, blocks: int = 12) -> float:
+    """Calls per second of ``step(k)``: the best of ``blocks`` blocks of ``n_calls / 4``
+    calls each. This machine's speed swings by tens of percent within seconds; the fastest
+    of many short blocks is the rate least disturbed by other load."""
+    per_block = max(1, n_calls // 4)
     best = 0.0
-    for _ in range(repeats):
+    for b in range(blocks):
         start = time.perf_counter()
-        for k in range(n_calls):
+        for k in range(b * per_block, (b + 1) * per_block):
             step(k)
-        best = max(best, n_calls / (time.perf_counter() - start))
+        best = max(best, per_block / (time.perf_counter() - start))
     return best
 
 
@@ -72,12 +75,24 @@ def bench_vector(num_envs: int, n_vessels: int, n_vessel_steps: int, num_threads
     return _rate(lambda k: venv.step(actions[k & 7]), calls) * num_envs * n_vessels
 
 
+def mpe_simple_spread() -> tuple[str, Any] | None:
+    """(name, module) of MPE2's simple_spread: v3 as the issue names it, or v4 (mpe2 >= 1.2
+    renamed it); None without mpe2."""
+    import importlib
+
+    for name in ("simple_spread_v3", "simple_spread_v4"):
+        try:
+            return name, importlib.import_module(f"mpe2.{name}")
+        except ImportError:
+            continue
+    return None
+
+
 def bench_mpe(n_calls: int) -> float | None:
-    try:
-        from mpe2 import simple_spread_v3
-    except ImportError:
+    found = mpe_simple_spread()
+    if found is None:
         return None
-    env = simple_spread_v3.parallel_env(max_cycles=10**9)
+    env = found[1].parallel_env(max_cycles=10**9)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [{a: int(rng.integers(0, 5)) for a in env.possible_agents} for _ in range(64)]
@@ -191,7 +206,9 @@ def run(quick: bool, ppo: bool) -> dict[str, Any]:
         )
     mpe = bench_mpe(n)
     pendulum = bench_pendulum(n)
-    result["mpe2_simple_spread_v3_steps_per_s"] = mpe
+    found = mpe_simple_spread()
+    result["mpe2_env"] = found[0] if found else None
+    result["mpe2_simple_spread_steps_per_s"] = mpe
     result["pendulum_v1_steps_per_s"] = pendulum
     ours = result["parallel_env_steps_per_s"]
     result["ratio_parallel_full_to_mpe2"] = ours["full"] / mpe if mpe else None
@@ -227,8 +244,8 @@ def format_table(r: dict[str, Any]) -> str:
         lines.append(
             f"| FormationVectorEnv, residual, num_envs=64, n_vessels={k} | {f(v)} vessel-steps/s |"
         )
-    mpe = f(r["mpe2_simple_spread_v3_steps_per_s"])
-    lines.append(f"| MPE2 simple_spread_v3 (parallel) | {mpe} steps/s |")
+    mpe = f(r["mpe2_simple_spread_steps_per_s"])
+    lines.append(f"| MPE2 {r.get('mpe2_env') or 'simple_spread'} (parallel) | {mpe} steps/s |")
     lines.append(f"| Gymnasium Pendulum-v1 | {f(r['pendulum_v1_steps_per_s'])} steps/s |")
     for key, label in (
         ("ratio_parallel_full_to_mpe2", "MPE2"),
