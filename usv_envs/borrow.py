@@ -9,8 +9,9 @@ array it was made from; the kernels use it only inside the call that received th
 
 from __future__ import annotations
 
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.core import cgutils, types
+from numba.extending import intrinsic, overload
+from numba.np.arrayobj import populate_array
 
 
 @intrinsic
@@ -29,3 +30,64 @@ def borrowed(typingctx, arr):  # pragma: no cover - compiled
         return dst._getvalue()
 
     return sig, codegen
+
+
+def borrowed_block(buf, offset, shape):
+    """``buf[offset : offset + prod(shape)]`` (a flat C-contiguous array) seen as a
+    C-contiguous array of ``shape``.
+
+    In Python this is that slice, reshaped. Compiled, it is a borrowed view built directly
+    (data pointer, shape, strides), without numba's slice and reshape helpers: those cost
+    about 30 ns per view, and the kernels cut a dozen views of the state buffer per call
+    (most of the fixed cost of a single-env step). Compiled, the block is not bounds-checked:
+    the caller's layout must fit in ``buf`` (``simulator.state_size`` sizes it).
+    """
+    size = 1
+    for n in shape:
+        size *= n
+    return buf[offset : offset + size].reshape(shape)
+
+
+@intrinsic
+def _borrowed_block(typingctx, buf, offset, shape):  # pragma: no cover - compiled
+    if not (isinstance(buf, types.Array) and buf.ndim == 1 and buf.layout == "C"):
+        return None
+    if not isinstance(shape, types.UniTuple) or not isinstance(shape.dtype, types.Integer):
+        return None
+    ndim = len(shape)
+    result = types.Array(buf.dtype, ndim, "C")
+    sig = result(buf, offset, shape)
+
+    def codegen(context, builder, signature, args):
+        buf_ty, offset_ty, shape_ty = signature.args
+        src = context.make_array(buf_ty)(context, builder, value=args[0])
+        intp = types.intp
+        start = context.cast(builder, args[1], offset_ty, intp)
+        dims = [
+            context.cast(builder, d, shape_ty.dtype, intp)
+            for d in cgutils.unpack_tuple(builder, args[2], ndim)
+        ]
+        itemsize = context.get_abi_sizeof(context.get_data_type(buf_ty.dtype))
+        strides = [context.get_constant(intp, itemsize)]
+        for d in reversed(dims[1:]):
+            strides.insert(0, builder.mul(strides[0], d))
+        dst = context.make_array(result)(context, builder)
+        populate_array(
+            dst,
+            data=cgutils.gep_inbounds(builder, src.data, start),
+            shape=dims,
+            strides=strides,
+            itemsize=context.get_constant(intp, itemsize),
+            meminfo=None,
+        )
+        return dst._getvalue()
+
+    return sig, codegen
+
+
+@overload(borrowed_block, inline="always")
+def _borrowed_block_overload(buf, offset, shape):  # pragma: no cover - compiled
+    def impl(buf, offset, shape):
+        return _borrowed_block(buf, offset, shape)
+
+    return impl

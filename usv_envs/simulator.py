@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import register_jitable
 
-from usv_envs.borrow import borrowed
+from usv_envs.borrow import borrowed, borrowed_block
 from usv_envs.control import N_CTRL, C, initial_filter_states, reference_control
 from usv_envs.dynamics import body_acceleration
 from usv_envs.guidance import path_parameter_rate_body
@@ -142,11 +142,11 @@ def _unpack_params(a):  # pragma: no cover - compiled
     )  # fmt: skip
     o += N_GAINS
     # Views of the packed array, which the caller owns for the whole call: borrowed.
-    phi = borrowed(a[o + 1 : o + 5].reshape(2, 2))
-    chol = borrowed(a[o + 5 : o + 9].reshape(2, 2))
-    sqrt_q = borrowed(a[o + 9 : o + 12])
-    force_gain = borrowed(a[o + 12 : o + 15])
-    force_bias = borrowed(a[o + 15 : o + 18])
+    phi = borrowed_block(a, o + 1, (2, 2))
+    chol = borrowed_block(a, o + 5, (2, 2))
+    sqrt_q = borrowed_block(a, o + 9, (3,))
+    force_gain = borrowed_block(a, o + 12, (3,))
+    force_bias = borrowed_block(a, o + 15, (3,))
     sea = SeaKernelParams(a[o] != 0.0, phi, chol, sqrt_q, force_gain, force_bias)
     return plant, model, gains, sea
 
@@ -158,31 +158,31 @@ def state_views(buf, n_envs, n_vessels, max_segments):  # pragma: no cover - als
     views with this one function."""
     b, n, s = n_envs, n_vessels, max_segments
     o = 0
-    eta = buf[o : o + b * n * 3].reshape((b, n, 3))
+    eta = borrowed_block(buf, o, (b, n, 3))
     o += b * n * 3
-    nu = buf[o : o + b * n * 3].reshape((b, n, 3))
+    nu = borrowed_block(buf, o, (b, n, 3))
     o += b * n * 3
-    mu = buf[o : o + b * n * 3].reshape((b, n, 3))
+    mu = borrowed_block(buf, o, (b, n, 3))
     o += b * n * 3
-    theta = buf[o : o + b * n].reshape((b, n))
+    theta = borrowed_block(buf, o, (b, n))
     o += b * n
-    filt = buf[o : o + b * n * 2].reshape((b, n, 2))
+    filt = borrowed_block(buf, o, (b, n, 2))
     o += b * n * 2
-    sea = buf[o : o + b * n * 6].reshape((b, n, 3, 2))
+    sea = borrowed_block(buf, o, (b, n, 3, 2))
     o += b * n * 6
-    time = buf[o : o + b]
+    time = borrowed_block(buf, o, (b,))
     o += b
-    energy = buf[o : o + b * n].reshape((b, n))
+    energy = borrowed_block(buf, o, (b, n))
     o += b * n
-    ctrl = buf[o : o + b * n * N_CTRL].reshape((b, n, N_CTRL))
+    ctrl = borrowed_block(buf, o, (b, n, N_CTRL))
     o += b * n * N_CTRL
-    kin = buf[o : o + b * n * N_KIN].reshape((b, n, N_KIN))
+    kin = borrowed_block(buf, o, (b, n, N_KIN))
     o += b * n * N_KIN
-    record = buf[o : o + b * n * N_RECORD].reshape((b, n, N_RECORD))
+    record = borrowed_block(buf, o, (b, n, N_RECORD))
     o += b * n * N_RECORD
-    segments = buf[o : o + b * s * TABLE_FIELDS].reshape((b, s, TABLE_FIELDS))
+    segments = borrowed_block(buf, o, (b, s, TABLE_FIELDS))
     o += b * s * TABLE_FIELDS
-    offsets = buf[o : o + b * n * 2].reshape((b, n, 2))
+    offsets = borrowed_block(buf, o, (b, n, 2))
     return eta, nu, mu, theta, filt, sea, time, energy, ctrl, kin, record, segments, offsets
 
 
@@ -242,9 +242,9 @@ def work_views(work, n_envs):  # pragma: no cover - also compiled
     """Scratch space of the kernel per env: RK4 start and stage states (B, 2, N_DYN), stage
     derivatives (B, 4, N_DYN) and sea forces at t, t + dt/2, t + dt (B, 3, 3)."""
     b = n_envs
-    y = work[: b * 2 * N_DYN].reshape((b, 2, N_DYN))
-    k = work[b * 2 * N_DYN : b * 6 * N_DYN].reshape((b, 4, N_DYN))
-    te = work[b * 6 * N_DYN : b * (6 * N_DYN + 9)].reshape((b, 3, 3))
+    y = borrowed_block(work, 0, (b, 2, N_DYN))
+    k = borrowed_block(work, b * 2 * N_DYN, (b, 4, N_DYN))
+    te = borrowed_block(work, b * 6 * N_DYN, (b, 3, 3))
     return y, k, te
 
 
