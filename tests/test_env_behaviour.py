@@ -53,6 +53,27 @@ def test_pickle_round_trip_mid_episode_continues_identically():
             assert r1[agent] == r2[agent]
 
 
+def test_unpickled_env_resets_like_a_fresh_one():
+    """The state's fields stay views of the buffer the kernels step (a pickle that copied
+    them apart once left reset writing into arrays the kernels never read)."""
+    env = formation_v0.parallel_env(scenario="random")
+    env.reset(seed=3)
+    env.step({a: np.array([0.2, -0.1]) for a in env.agents})
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.sim.state.eta.base is clone.sim.state.buf
+    fresh = formation_v0.parallel_env(scenario="random")
+    for env_ in (clone, fresh):
+        env_.reset(seed=5)
+    for _ in range(5):
+        action = {a: np.array([0.3, 0.1]) for a in fresh.agents}
+        o1, r1, _, _, i1 = clone.step(action)
+        o2, r2, _, _, i2 = fresh.step(action)
+        for agent in o1:
+            np.testing.assert_array_equal(o1[agent], o2[agent])
+            assert r1[agent] == r2[agent]
+            assert i1[agent]["cross_track_error"] == i2[agent]["cross_track_error"]
+
+
 def _state(env):
     return {k: np.array(v) for k, v in env.sim.state._asdict().items()}, env._cycle
 

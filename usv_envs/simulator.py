@@ -225,6 +225,21 @@ class SimState(NamedTuple):
         views = state_views(buf, n_envs, n_vessels, max_segments)
         return cls(*views, n_segments=np.ones(n_envs, dtype=np.int64), buf=buf)
 
+    @classmethod
+    def from_buffer(cls, buf: np.ndarray, n_segments: np.ndarray, n_vessels: int) -> SimState:
+        """The state whose float fields are views of ``buf`` (B envs, ``n_vessels`` each)."""
+        n_envs = n_segments.shape[0]
+        per_env = state_size(1, n_vessels, 0)
+        max_segments = (buf.shape[0] // n_envs - per_env) // TABLE_FIELDS
+        assert buf.shape == (state_size(n_envs, n_vessels, max_segments),)
+        views = state_views(buf, n_envs, n_vessels, max_segments)
+        return cls(*views, n_segments=n_segments, buf=buf)
+
+    def __reduce__(self) -> tuple:
+        # Pickled field by field, the views would come back as separate arrays: the kernels
+        # (which read buf) and Python (which reads the fields) would no longer share a state.
+        return SimState.from_buffer, (self.buf, self.n_segments, self.eta.shape[1])
+
     @property
     def max_segments(self) -> int:
         return self.segments.shape[1]
