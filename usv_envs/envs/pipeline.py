@@ -20,7 +20,12 @@ from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import REWARD_TERMS, Features
 from usv_envs.envs.info import InfoGatherer
-from usv_envs.envs.step_kernel import env_step
+from usv_envs.envs.step_kernel import (
+    action_buffer_size,
+    action_views,
+    env_step,
+    pack_step_constants,
+)
 from usv_envs.formation_sim import FormationSim
 
 StepOutput = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -45,33 +50,58 @@ class StepPipeline:
         self.action_scale = limits * (np.array(cfg.residual_scales) if self.residual else 1.0)
         self.steps_per_action = cfg.steps_per_action
         self.inv_period = 1.0 / cfg.agent_period  # [1/s]
-        self.last_action = np.zeros((b, n, 2))
-        self.tau = np.zeros((b, n, 2))
-        self.change = np.zeros((b, n, 2))
-        self.energy_prev = np.zeros((b, n))  # energy integral at the step start [s]
-        self.energy_rate = np.zeros((b, n))  # its mean rate over the step [1]
+        # last_action, tau, change, energy_prev, energy_rate: views of one buffer (one kernel
+        # argument instead of five); _bind cuts them.
+        self._action_buf = np.zeros(action_buffer_size(b, n))
         self.info = InfoGatherer(b, n)
         self._fused = features.backend == "numba" and not sim.parallel
         self._n_terms = len(REWARD_TERMS)  # reward columns of the info scalars
-        # env_step's arguments after the first four: the same arrays every step (the
-        # simulation state, the noise excepted, is never reallocated).
-        self._fixed_args = (
+        self._constants = pack_step_constants(
+            self.steps_per_action,
+            sim.config.dt,
+            self.residual,
+            n,
+            sim.state.max_segments,
+            self.inv_period,
             self.action_scale,
+            features.constants,
+        )
+        self._bind()
+
+    def _bind(self) -> None:
+        """Cut the views of the action buffer and collect env_step's fixed arguments."""
+        sim, features = self.sim, self.features
+        (
             self.last_action,
             self.tau,
             self.change,
-            self.steps_per_action,
-            sim.config.dt,
+            self.energy_prev,  # energy integral at the step start [s]
+            self.energy_rate,  # its mean rate over the step [1]
+        ) = action_views(self._action_buf, sim.n_envs, sim.n_vessels)
+        nseg, active, buf, work = sim.kernel_args()[:4]
+        # env_step's arguments after the first four: the same arrays every step (the
+        # simulation state, the noise excepted, is never reallocated).
+        self._fixed_args = (
+            self._constants,
+            self._action_buf,
             sim.packed_params,
-            self.residual,
-            *sim.kernel_args(),
-            self.energy_prev,
-            self.inv_period,
-            self.energy_rate,
-            *features.constants,
+            nseg,
+            active,
+            buf,
+            work,
             *features.outputs,
             *self.info.buffers,
         )
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for name in ("last_action", "tau", "change", "energy_prev", "energy_rate", "_fixed_args"):
+            del state[name]  # pickled apart, the views would stop sharing the buffer
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def restart(self, envs: np.ndarray | slice) -> None:
         """Forget the previous actions and effort of ``envs`` (after their reset)."""

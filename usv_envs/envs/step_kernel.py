@@ -1,23 +1,118 @@
 """One compiled call per env step: actions to applied input, physics, energy rate,
 observations, rewards, terminations and (optionally) the info scalars.
 
-Each compiled call from Python costs its dispatch: about 60 ns per array argument to type
-and unbox, plus a fixed part. The five calls of a step (input, physics, energy, features,
-info) unboxed the same arrays several times over; on a 3-vessel step that was half of the
-compiled time. Here they are chained inside one call, which is what
-:class:`usv_envs.envs.pipeline.StepPipeline` runs for the serial numba backend. The
-functions chained are the same ones the separate calls use, so both paths compute the same
-numbers (tested).
+Each compiled call from Python costs its dispatch: about 65 ns per array argument and 15 ns
+per scalar to type and unbox, plus a fixed part. The five calls of a step (input, physics,
+energy, features, info) unboxed the same arrays several times over; on a 3-vessel step that
+was half of the compiled time. Here they are chained inside one call, which is what
+:class:`usv_envs.envs.pipeline.StepPipeline` runs for the serial numba backend, and the
+arguments are packed: every constant of the step in one float64 array
+(:func:`pack_step_constants`), and the per-step action bookkeeping in one buffer
+(:func:`action_views`). The functions chained are the same ones the separate calls use, so
+both paths compute the same numbers (tested).
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
+from usv_envs.borrow import borrowed_block
 from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.features_kernel import compute_features
 from usv_envs.envs.info import gather_info
 from usv_envs.simulator import _advance, state_views
+
+# Scalars at the head of the packed constants, in this order; the arrays follow.
+CONSTANT_SCALARS = (
+    "n_steps",  # physics steps per env step
+    "dt",  # physics step [s]
+    "use_reference",  # residual mode: the reference input is added (0 / 1)
+    "n_vessels",
+    "max_segments",  # path table capacity per env
+    "inv_period",  # 1 / agent period [1/s]
+    "corridor",  # [m]; < 0: no corridor check
+    "observe_dist",  # (0 / 1)
+    "observe_coord",  # (0 / 1)
+    "frame",  # offset frame code (0 earth, 1 path)
+    "residual",  # observe the reference input (0 / 1)
+    "n_scales",
+    "n_weights",
+    "n_lookahead",
+)
+N_CONSTANT_SCALARS = len(CONSTANT_SCALARS)
+
+
+def pack_step_constants(
+    n_steps: int,
+    dt: float,
+    use_reference: bool,
+    n_vessels: int,
+    max_segments: int,
+    inv_period: float,
+    action_scale: np.ndarray,
+    feature_constants: tuple,
+) -> np.ndarray:
+    """Every constant of an :func:`env_step` call in one float64 array: the
+    ``CONSTANT_SCALARS``, then action_scale (2,), limits (2,), scales, weights and lookahead
+    (``feature_constants`` is :attr:`usv_envs.envs.features.Features.constants`)."""
+    lookahead, limits, scales, weights, corridor, dist, coord, frame, residual = feature_constants
+    head = [n_steps, dt, use_reference, n_vessels, max_segments, inv_period, corridor]
+    head += [dist, coord, frame, residual, len(scales), len(weights), len(lookahead)]
+    assert len(head) == N_CONSTANT_SCALARS
+    parts = [np.asarray(head, dtype=np.float64), action_scale, limits, scales, weights, lookahead]
+    return np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts])
+
+
+@register_jitable(inline="always")
+def _step_constants(c):  # pragma: no cover - compiled
+    """The constants of a :func:`pack_step_constants` array (scalars, then borrowed views)."""
+    n_scales, n_weights, n_look = int(c[11]), int(c[12]), int(c[13])
+    o = N_CONSTANT_SCALARS
+    action_scale = borrowed_block(c, o, (2,))
+    limits = borrowed_block(c, o + 2, (2,))
+    scales = borrowed_block(c, o + 4, (n_scales,))
+    weights = borrowed_block(c, o + 4 + n_scales, (n_weights,))
+    lookahead = borrowed_block(c, o + 4 + n_scales + n_weights, (n_look,))
+    return (
+        int(c[0]),
+        c[1],
+        c[2] != 0.0,
+        int(c[3]),
+        int(c[4]),
+        c[5],
+        c[6],
+        c[7] != 0.0,
+        c[8] != 0.0,
+        int(c[9]),
+        c[10] != 0.0,
+        action_scale,
+        limits,
+        scales,
+        weights,
+        lookahead,
+    )
+
+
+def action_buffer_size(n_envs: int, n_vessels: int) -> int:
+    """Length of the buffer :func:`action_views` cuts."""
+    return 8 * n_envs * n_vessels
+
+
+@register_jitable(inline="always")
+def action_views(buf, n_envs, n_vessels):  # pragma: no cover - also compiled
+    """The step's action bookkeeping as views of one flat float64 buffer: last_action, tau,
+    change (B, N, 2) and energy_prev, energy_rate (B, N) (see StepPipeline). Python and the
+    kernel cut the same views with this one function."""
+    b, n = n_envs, n_vessels
+    m = b * n
+    last_action = borrowed_block(buf, 0, (b, n, 2))
+    tau = borrowed_block(buf, 2 * m, (b, n, 2))
+    change = borrowed_block(buf, 4 * m, (b, n, 2))
+    energy_prev = borrowed_block(buf, 6 * m, (b, n))
+    energy_rate = borrowed_block(buf, 7 * m, (b, n))
+    return last_action, tau, change, energy_prev, energy_rate
 
 
 @njit(cache=True)
@@ -26,32 +121,13 @@ def env_step(
     noise,
     noise_pos,
     info_terms,
-    action_scale,
-    last_action,
-    tau,
-    change,
-    n_steps,
-    dt,
+    constants,
+    action_buf,
     params,
-    use_reference,
     nseg,
     active,
     buf,
     work,
-    n_vessels,
-    max_segments,
-    energy_prev,
-    inv_period,
-    energy_rate,
-    lookahead,
-    limits,
-    scales,
-    weights,
-    corridor,
-    observe_dist,
-    observe_coord,
-    frame,
-    residual,
     obs,
     terms,
     reason,
@@ -61,9 +137,30 @@ def env_step(
 ):  # pragma: no cover - compiled
     """The env step of ``record_actions``, ``simulator._advance``, ``energy_rate_since``,
     ``compute_features`` and, when ``info_terms`` >= 0, ``gather_info`` (with that many
-    reward terms), in that order, with their arguments (see each; ``buf`` is the state
-    buffer of ``simulator.state_views``). The arguments that change from step to step come
+    reward terms), in that order, with their arguments (see each): ``constants`` from
+    :func:`pack_step_constants`, ``action_buf`` cut by :func:`action_views`, ``buf`` the state
+    buffer of ``simulator.state_views``. The arguments that change from step to step come
     first; the rest are the same arrays every step (StepPipeline builds them once)."""
+    (
+        n_steps,
+        dt,
+        use_reference,
+        n_vessels,
+        max_segments,
+        inv_period,
+        corridor,
+        observe_dist,
+        observe_coord,
+        frame,
+        residual,
+        action_scale,
+        limits,
+        scales,
+        weights,
+        lookahead,
+    ) = _step_constants(constants)
+    n_envs = nseg.shape[0]
+    last_action, tau, change, energy_prev, energy_rate = action_views(action_buf, n_envs, n_vessels)
     record_actions(action, action_scale, last_action, tau, change)
     _advance(
         n_steps,
@@ -80,7 +177,7 @@ def env_step(
         n_vessels,
         max_segments,
     )
-    st = state_views(buf, nseg.shape[0], n_vessels, max_segments)
+    st = state_views(buf, n_envs, n_vessels, max_segments)
     eta, nu, mu, theta, time, energy = st[0], st[1], st[2], st[3], st[6], st[7]
     ctrl, record, seg, offsets = st[8], st[10], st[11], st[12]
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
