@@ -109,6 +109,27 @@ def test_bad_actions_raise_and_change_nothing(bad, message):
         assert r1[a] == r2[a]
 
 
+@pytest.mark.parametrize("action_mode", ["full", "residual"])
+def test_rejected_steps_draw_no_sea_noise(action_mode):
+    """A non-finite action is refused before the step's sea noise is drawn: after each
+    rejected step (across noise refills) the generator is where its twin's is, and the
+    valid steps that follow match the twin's."""
+    env = formation_v0.parallel_env(scenario="random", action_mode=action_mode)
+    twin = formation_v0.parallel_env(scenario="random", action_mode=action_mode)
+    env.reset(seed=2)
+    twin.reset(seed=2)
+    good = {a: np.array([0.2, -0.1]) for a in env.agents}
+    bad = {**good, "usv_1": np.array([0.0, np.nan])}
+    for _ in range(60):  # a noise chunk lasts about 56 physics steps
+        with pytest.raises(ValueError, match="usv_1 must be finite"):
+            env.step(bad)
+        assert env.np_random.bit_generator.state == twin.np_random.bit_generator.state
+        o1, r1, *_ = env.step(good)
+        o2, r2, *_ = twin.step(good)
+        assert r1 == r2
+        np.testing.assert_array_equal(o1["usv_2"], o2["usv_2"])
+
+
 def test_missing_and_unknown_agents_are_rejected():
     env = formation_v0.parallel_env()
     env.reset(seed=0)

@@ -133,6 +133,7 @@ class FormationSim:
         self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
         self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, 2, 3, 2))
         self._no_noise_pos = np.zeros(self.n_envs, dtype=np.int64)
+        self._no_noise_end = np.full(self.n_envs, np.iinfo(np.int64).max, dtype=np.int64)
         # Per-env noise stream: rows [pos, end) of the buffer are drawn and not yet used. The
         # stream is a fixed sequence of chunk-row draws from the env's generator, consumed
         # in order whatever the step sizes, and restarted at every reset.
@@ -254,8 +255,8 @@ class FormationSim:
         seas get a zero block (its position never advances)."""
         if not self._sea.enabled:
             return self._no_noise, self._no_noise_pos
-        if self.n_envs == 1:
-            if self._noise_end[0] - self._noise_pos[0] >= n_steps or not (
+        if self.n_envs == 1:  # .item(): a numpy scalar read costs twice as much
+            if self._noise_end.item() - self._noise_pos.item() >= n_steps or not (
                 active is None or active[0]
             ):
                 return self._noise, self._noise_pos
@@ -281,6 +282,14 @@ class FormationSim:
             n_steps,
         )
         return self._noise, self._noise_pos
+
+    def noise_buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(noise, noise_pos, noise_end) as they stand: env b has rows noise_pos[b] ..
+        noise_end[b] - 1 unread (a calm sea: a zero block that never runs short). Valid
+        until the next :meth:`noise_for`, which may reallocate ``noise``."""
+        if not self._sea.enabled:
+            return self._no_noise, self._no_noise_pos, self._no_noise_end
+        return self._noise, self._noise_pos, self._noise_end
 
     def kernel_args(self) -> tuple:
         """The path counts, mask, buffers and sizes of a kernel call, in the order of

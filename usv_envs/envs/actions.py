@@ -23,12 +23,12 @@ def finite_then_clip(a, limit: float) -> bool:  # pragma: no cover - compiled
 
 @njit(cache=True)
 def record_actions(action, scale, last_action, tau, change):  # pragma: no cover - compiled
-    """For (B, N, 2) actions in [-1, 1]: tau = action * scale [N, N m], change = action -
-    last_action, then last_action = action."""
+    """For (B, N, 2) finite actions, clipped to [-1, 1]: tau = action * scale [N, N m],
+    change = action - last_action, then last_action = action."""
     for b in range(action.shape[0]):
         for i in range(action.shape[1]):
             for j in range(2):
-                a = action[b, i, j]
+                a = min(max(action[b, i, j], -1.0), 1.0)
                 tau[b, i, j] = a * scale[j]
                 change[b, i, j] = a - last_action[b, i, j]
                 last_action[b, i, j] = a

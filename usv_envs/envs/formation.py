@@ -11,7 +11,6 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from usv_envs.envs.actions import finite_then_clip
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_KEYS, INFO_VECTOR_SLICES
@@ -184,21 +183,33 @@ class FormationParallelEnv(ParallelEnv):
             -OBS_LIMIT, OBS_LIMIT, (n * self.features.obs_dim + 1,), np.float32
         )
         self._pipeline = StepPipeline(cfg, self.sim, self.features)
-        self._obs = np.zeros((1, n, self.features.obs_dim), np.float32)
+        self._obs = np.zeros((n, self.features.obs_dim), np.float32)  # the last observations
         self._cycle = 0
         self._rngs: list[np.random.Generator] = []
         self._agent_set = frozenset(self.possible_agents)
-        self._action_shape = (n, 2)
+        self._action_shape = (1, n, 2)
         # Keys of a step's per-agent info dict, in the order _infos fills them.
         self._info_keys = (*INFO_KEYS, *(key for key, _, _ in INFO_VECTOR_SLICES))
         self._info_keys += ("termination_reason", "terminated_by")
         self._vector_parts = operator.itemgetter(
             *(slice(lo, hi) for _, lo, hi in INFO_VECTOR_SLICES)
         )
+        self._no_end = {"termination_reason": "", "terminated_by": ""}  # lean info, copied
         self._trail: list[np.ndarray] = []
         self._renderer = None
         self.np_random: np.random.Generator | None = None
         self._np_random_seed: int | None = None
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views of the step's output buffers that every step reads (cut once: a numpy view
+        costs about 0.15 us, a sizeable part of a step)."""
+        obs, terms, reason, vessel = self.features.outputs
+        self._obs_rows = obs[0]  # (N, obs_dim)
+        self._rewards_row = terms[0, :, -1]  # (N,) the summed reward
+        self._reason, self._vessel = reason, vessel
+        scalars, vectors = self._pipeline.info.buffers
+        self._info_rows, self._info_vectors = scalars[0], vectors[0]
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Box:
@@ -226,7 +237,7 @@ class FormationParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._cycle = 0
         self._pipeline.restart(slice(None))
-        self._obs = self._pipeline.observe()
+        self._obs = self._pipeline.observe()[0]
         self._trail = [np.array(self.sim.state.eta[0, :, :2])]
         infos = self._reset_infos() if cfg.diagnostics else self._lean_infos("", -1)
         if self.render_mode == "human":
@@ -236,21 +247,25 @@ class FormationParallelEnv(ParallelEnv):
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise RuntimeError("step() called on a finished episode: call reset() first")
-        action = self._validate(actions)[None]
+        action = self._validate(actions)
         diagnostics = self.cfg.diagnostics
-        self._obs, terms, reason_b, vessel_b = self._pipeline.step(action, self._rngs, diagnostics)
+        if self._pipeline.step(action, self._rngs, diagnostics) is None:  # fills the views
+            self._explain_bad_action(actions)  # not finite (and nothing changed): raises
+        self._obs = obs_rows = self._obs_rows.copy()
         self._cycle += 1
-        code = int(reason_b[0])
+        code = self._reason.item()
         terminated = code > 0
         truncated = (not terminated) and self._cycle >= self.max_cycles
-        agents = self.agents
-        obs = dict(zip(agents, self._obs[0], strict=True))
-        rewards = dict(zip(agents, terms[0, :, -1].tolist(), strict=True))
-        by = int(vessel_b[0])
+        agents = self.agents  # agents leave together: live = possible
+        obs = dict(zip(agents, obs_rows, strict=True))
+        rewards = dict(zip(agents, self._rewards_row.tolist(), strict=True))
         if diagnostics:
-            infos = self._infos(TERMINATION_REASONS[code], by)
+            infos = self._infos(TERMINATION_REASONS[code], self._vessel.item())
+        elif code == 0:
+            no_end = self._no_end
+            infos = {agent: no_end.copy() for agent in agents}
         else:
-            infos = self._lean_infos(TERMINATION_REASONS[code], by)
+            infos = self._lean_infos(TERMINATION_REASONS[code], self._vessel.item())
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         if self.render_mode is not None:
@@ -264,7 +279,7 @@ class FormationParallelEnv(ParallelEnv):
 
     def state(self) -> np.ndarray:
         frac = np.float32(min(self._cycle / self.max_cycles, 1.0))
-        return np.concatenate([self._obs[0].reshape(-1), [frac]]).astype(np.float32)
+        return np.concatenate([self._obs.reshape(-1), [frac]]).astype(np.float32)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -282,7 +297,8 @@ class FormationParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ helpers
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
-        """(N, 2) clipped actions; raises ValueError (and changes nothing) on bad input."""
+        """(1, N, 2) float64 actions; raises ValueError (and changes nothing) on bad keys,
+        types or shapes. The step checks finiteness (and clips) in its compiled call."""
         if type(actions) is not dict and not isinstance(actions, Mapping):
             raise ValueError(
                 f"actions must be a dict mapping each agent to an array of shape (2,), "
@@ -296,10 +312,10 @@ class FormationParallelEnv(ParallelEnv):
                 f"missing {missing}, unknown {unknown}"
             )
         try:
-            out = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
+            out = np.array([[actions[a] for a in self.possible_agents]], dtype=np.float64)
         except (TypeError, ValueError):
             out = None
-        if out is None or out.shape != self._action_shape or not finite_then_clip(out, 1.0):
+        if out is None or out.shape != self._action_shape:
             self._explain_bad_action(actions)
         return out
 
@@ -318,21 +334,22 @@ class FormationParallelEnv(ParallelEnv):
         raise ValueError("actions must be finite arrays of shape (2,)")  # pragma: no cover
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
-        return dict(zip(self.possible_agents, self._obs[0], strict=True))
+        return dict(zip(self.possible_agents, self._obs, strict=True))
 
     def _infos(self, reason: str, by: int) -> dict[str, dict]:
         """The per-agent info dicts of the step just taken (keys: ``_info_keys``)."""
-        scalars, _, vectors = self._pipeline.infos()
         tail = (reason, self.possible_agents[by] if by >= 0 else "")
-        parts = self._vector_parts
+        parts, keys = self._vector_parts, self._info_keys
         infos = {}
         # Each row is a list of floats; the per-agent arrays are views of this step's copy.
         for agent, row, vector in zip(
-            self.possible_agents, scalars[0].tolist(), vectors[0], strict=True
+            self.possible_agents, self._info_rows.tolist(), self._info_vectors.copy(), strict=True
         ):
             row += parts(vector)
             row += tail
-            infos[agent] = dict(zip(self._info_keys, row, strict=True))
+            # Every row has len(keys) entries by construction (tested); zip's strict check
+            # would add a fifth to the cost of these dicts.
+            infos[agent] = dict(zip(keys, row))  # noqa: B905
         return infos
 
     def _lean_infos(self, reason: str, by: int) -> dict[str, dict]:
@@ -356,4 +373,10 @@ class FormationParallelEnv(ParallelEnv):
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_renderer"] = None
+        for name in ("_obs_rows", "_rewards_row", "_info_rows", "_info_vectors"):
+            del state[name]  # pickled apart, the views would stop sharing the buffers
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()

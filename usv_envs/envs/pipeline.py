@@ -16,11 +16,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from usv_envs.envs.actions import energy_rate_since, record_actions
+from usv_envs.envs.actions import energy_rate_since, finite_then_clip, record_actions
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import REWARD_TERMS, Features
 from usv_envs.envs.info import InfoGatherer
 from usv_envs.envs.step_kernel import (
+    STEP_BAD_ACTION,
+    STEP_NOISE_SHORT,
     action_buffer_size,
     action_views,
     env_step,
@@ -114,29 +116,39 @@ class StepPipeline:
 
     def step(
         self, action: np.ndarray, rngs: Sequence[np.random.Generator], gather_info: bool
-    ) -> StepOutput:
-        """Apply checked (B, N, 2) float64 actions for one env step.
+    ) -> StepOutput | None:
+        """Apply (B, N, 2) float64 actions (shape checked; clipped to [-1, 1] here) for one
+        env step.
 
-        Returns (obs (a fresh copy), terms, reason, vessel) as :meth:`Features.compute`
-        (terms, reason and vessel are buffers, valid until the next step). With
-        ``gather_info`` the info buffers hold this step's entries (:meth:`infos`).
+        Returns (obs, terms, reason, vessel) as :meth:`Features.compute`, but all four are
+        the buffers of ``features.outputs`` (valid until the next step: copy what you keep).
+        With ``gather_info`` the info buffers hold this step's entries (:meth:`infos`).
+        Returns None, having changed nothing, if an action is not finite.
         """
         sim, features = self.sim, self.features
-        n_steps = self.steps_per_action
         if self._fused:
-            noise, noise_pos = sim.noise_for(n_steps, rngs)
             info_terms = self._n_terms if gather_info else -1
-            env_step(action, noise, noise_pos, info_terms, *self._fixed_args)
-            return features.fresh_obs(), *features.outputs[1:]
+            args = self._fixed_args
+            status = env_step(action, *sim.noise_buffers(), info_terms, *args)
+            if status == STEP_NOISE_SHORT:  # refill (from each env's generator), then step
+                sim.noise_for(self.steps_per_action, rngs)
+                status = env_step(action, *sim.noise_buffers(), info_terms, *args)
+            return None if status == STEP_BAD_ACTION else features.outputs
+        if not finite_then_clip(action, 1.0):
+            return None
         record_actions(action, self.action_scale, self.last_action, self.tau, self.change)
-        sim.step(self.tau, self.residual, n_steps, rngs)
+        sim.step(self.tau, self.residual, self.steps_per_action, rngs)
         energy_rate_since(sim.state.energy, self.energy_prev, self.inv_period, self.energy_rate)
         obs, terms, _, reason, vessel = features.compute(
             sim, self.last_action, self.energy_rate, self.change
         )
+        outputs = features.outputs
+        if features.backend == "numpy":  # the reference returns fresh arrays: into the buffers
+            for buffer, result in zip(outputs, (obs, terms, reason, vessel), strict=True):
+                buffer[...] = result
         if gather_info:
             self.info.gather(sim.state, terms)
-        return obs, terms, reason, vessel
+        return outputs
 
     def infos(self, after_step: bool = True) -> tuple[np.ndarray, tuple, np.ndarray]:
         """(scalars, keys, vectors) as :meth:`InfoGatherer.gather`: those the last

@@ -14,6 +14,8 @@ both paths compute the same numbers (tested).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 from numba.extending import register_jitable
@@ -115,11 +117,30 @@ def action_views(buf, n_envs, n_vessels):  # pragma: no cover - also compiled
     return last_action, tau, change, energy_prev, energy_rate
 
 
+# env_step's status codes. Both refusals come before any write: the call changed nothing.
+STEP_DONE = 0
+STEP_BAD_ACTION = 1  # an action entry is NaN or infinite
+STEP_NOISE_SHORT = 2  # an active env has fewer unread noise rows than the step needs
+
+
+@register_jitable(inline="always")
+def _refusal(action, noise_pos, noise_end, active, n_steps):  # pragma: no cover - compiled
+    flat = action.reshape(-1)
+    for k in range(flat.shape[0]):
+        if not math.isfinite(flat[k]):
+            return STEP_BAD_ACTION
+    for b in range(noise_pos.shape[0]):
+        if active[b] and noise_end[b] - noise_pos[b] < n_steps:
+            return STEP_NOISE_SHORT
+    return STEP_DONE
+
+
 @njit(cache=True)
 def env_step(
     action,
     noise,
     noise_pos,
+    noise_end,
     info_terms,
     constants,
     action_buf,
@@ -140,7 +161,11 @@ def env_step(
     reward terms), in that order, with their arguments (see each): ``constants`` from
     :func:`pack_step_constants`, ``action_buf`` cut by :func:`action_views`, ``buf`` the state
     buffer of ``simulator.state_views``. The arguments that change from step to step come
-    first; the rest are the same arrays every step (StepPipeline builds them once)."""
+    first; the rest are the same arrays every step (StepPipeline builds them once).
+
+    Returns STEP_DONE, or refuses before writing anything: STEP_BAD_ACTION (a non-finite
+    action; finite ones are clipped to [-1, 1] here) or STEP_NOISE_SHORT (refill the noise
+    of ``noise_end``, then call again). Checking here saves two compiled calls a step."""
     (
         n_steps,
         dt,
@@ -159,6 +184,9 @@ def env_step(
         weights,
         lookahead,
     ) = _step_constants(constants)
+    refusal = _refusal(action, noise_pos, noise_end, active, n_steps)
+    if refusal != STEP_DONE:
+        return refusal
     n_envs = nseg.shape[0]
     last_action, tau, change, energy_prev, energy_rate = action_views(action_buf, n_envs, n_vessels)
     record_actions(action, action_scale, last_action, tau, change)
@@ -209,3 +237,4 @@ def env_step(
     )
     if info_terms >= 0:
         gather_info(time, ctrl, nu, energy, record, terms, info_terms, info_out, info_vec)
+    return STEP_DONE

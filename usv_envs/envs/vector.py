@@ -9,7 +9,6 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from usv_envs.envs.actions import finite_then_clip
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_VECTOR_SLICES
@@ -114,7 +113,14 @@ class FormationVectorEnv:
         action = self._validate(actions)
         if diagnostics is None:
             diagnostics = self.cfg.diagnostics
-        obs, terms, reason, vessel = self._pipeline.step(action, self._rngs, diagnostics)
+        outputs = self._pipeline.step(action, self._rngs, diagnostics)
+        if outputs is None:  # an action is not finite (and nothing changed)
+            bad = ~np.isfinite(action).all(axis=-1)
+            env, vessel = np.argwhere(bad)[0]
+            got = action[env, vessel].tolist()
+            raise ValueError(f"actions must be finite: env {env}, agent usv_{vessel} got {got}")
+        obs, terms, reason, vessel = outputs
+        obs = obs.copy()
         self._cycles += 1
         rewards = terms[..., -1].copy()
         terminated = reason > 0
@@ -164,12 +170,7 @@ class FormationVectorEnv:
             raise ValueError(f"actions must be numeric with shape {expected}: {exc}") from None
         if a.shape != expected:
             raise ValueError(f"actions must have shape {expected}, got {a.shape}")
-        if not finite_then_clip(a, 1.0):
-            bad = ~np.isfinite(a).all(axis=-1)
-            env, vessel = np.argwhere(bad)[0]
-            got = a[env, vessel].tolist()
-            raise ValueError(f"actions must be finite: env {env}, agent usv_{vessel} got {got}")
-        return a
+        return a  # the step checks finiteness (and clips)
 
     @staticmethod
     def _lean_infos(reason: np.ndarray, vessel: np.ndarray) -> dict[str, Any]:
