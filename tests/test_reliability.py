@@ -151,6 +151,29 @@ def test_borrowed_arrays_share_data_and_keep_writes_in_threaded_loops():
     assert list(a) == [5] * 8 and list(c[:, 1]) == list(2.0 * c[:, 0])
 
 
+def test_borrowed_block_is_the_reshaped_slice_compiled_and_in_python():
+    """borrowed_block builds its compiled view from the data pointer: the same entries,
+    shape and C strides as the Python slice-and-reshape, and writes land in the buffer."""
+    from numba import njit
+
+    from usv_envs.borrow import borrowed_block
+
+    @njit
+    def cut_and_mark(buf):
+        a = borrowed_block(buf, 3, (2, 3, 4))
+        b = borrowed_block(buf, 27, (5,))
+        b[4] = -1.0
+        return a.sum(), a[1, 2, 3], a.strides[0], a.strides[1], b[0]
+
+    buf = np.arange(40.0)
+    expected = buf[3:27].reshape(2, 3, 4)
+    total, last, s0, s1, first = cut_and_mark(buf)
+    assert (total, last, first) == (expected.sum(), expected[1, 2, 3], 27.0)
+    assert (s0, s1) == expected.strides[:2]
+    assert buf[31] == -1.0
+    np.testing.assert_array_equal(borrowed_block(buf, 3, (2, 3, 4)), expected)
+
+
 def test_state_fields_tile_the_kernel_buffer_and_copies_keep_it():
     """The kernels see a SimState as one buffer (simulator.state_views): every float field
     is a view of it, the fields cover it exactly once, and a copy is a new buffer with the
