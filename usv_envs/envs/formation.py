@@ -128,7 +128,7 @@ class FormationParallelEnv(ParallelEnv):
     (after a step), the arrays ``tau``, ``tau_reference``, ``disturbance``,
     ``disturbance_estimate`` and ``external_disturbance``, and ``termination_reason`` and
     ``terminated_by``. With ``diagnostics=False`` only the last two: a training loop that
-    logs nothing else saves the cost of gathering the rest (about a third of a step).
+    logs nothing else saves the cost of gathering the rest (about 40 % of a step).
 
     ## Arguments
 
