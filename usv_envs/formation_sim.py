@@ -110,6 +110,12 @@ class FormationSim:
         disturbance: replaces the sea of ``config`` (e.g. a constant force for observer tests).
         num_threads: numba threads over envs; 1 (default) keeps the kernel single-threaded,
             which is what a training process that also runs torch should use.
+
+    Attributes:
+        noise_buffers: (noise, noise_pos, noise_end) as they stand: env b has rows
+            noise_pos[b] .. noise_end[b] - 1 of ``noise`` unread (a calm sea: a zero block
+            that never runs short). :meth:`noise_for` refills them (and may replace the
+            tuple).
     """
 
     def __init__(
@@ -142,6 +148,7 @@ class FormationSim:
         self._noise = np.zeros((self.n_envs, self.noise_chunk, self.n_vessels, 2, 3, 2))
         self._noise_pos = np.zeros(self.n_envs, dtype=np.int64)
         self._noise_end = np.zeros(self.n_envs, dtype=np.int64)
+        self._set_noise_buffers()
         self._generators = GeneratorTable(self.n_envs)  # address rows of the envs' rngs
         self._env0 = np.zeros(1, dtype=np.int64)
         self.paths: list[Path] = [config.path] * self.n_envs
@@ -270,6 +277,7 @@ class FormationSim:
             grown = np.zeros((self.n_envs, n_steps + self.noise_chunk, *self._noise.shape[2:]))
             grown[:, : self._noise.shape[1]] = self._noise
             self._noise = grown
+            self._set_noise_buffers()
         for b in short.tolist():
             self._generators.update(b, rngs[b])
         refill_noise(
@@ -283,13 +291,13 @@ class FormationSim:
         )
         return self._noise, self._noise_pos
 
-    def noise_buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(noise, noise_pos, noise_end) as they stand: env b has rows noise_pos[b] ..
-        noise_end[b] - 1 unread (a calm sea: a zero block that never runs short). Valid
-        until the next :meth:`noise_for`, which may reallocate ``noise``."""
-        if not self._sea.enabled:
-            return self._no_noise, self._no_noise_pos, self._no_noise_end
-        return self._noise, self._noise_pos, self._noise_end
+    def _set_noise_buffers(self) -> None:
+        # An attribute, not a method: the single-env step reads it every step, and only
+        # noise_for reallocates the buffer it names.
+        if self._sea.enabled:
+            self.noise_buffers = (self._noise, self._noise_pos, self._noise_end)
+        else:  # a zero block that never runs short
+            self.noise_buffers = (self._no_noise, self._no_noise_pos, self._no_noise_end)
 
     def kernel_args(self) -> tuple:
         """The path counts, mask, buffers and sizes of a kernel call, in the order of

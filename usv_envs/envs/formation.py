@@ -188,6 +188,9 @@ class FormationParallelEnv(ParallelEnv):
         self._rngs: list[np.random.Generator] = []
         self._agent_set = frozenset(self.possible_agents)
         self._action_shape = (1, n, 2)
+        # The agents' actions in agent order, in one C call (of one key, itemgetter returns
+        # the bare value: _validate wraps it).
+        self._actions_in_order = operator.itemgetter(*self.possible_agents)
         # Keys of a step's per-agent info dict, in the order _infos fills them.
         self._info_keys = (*INFO_KEYS, *(key for key, _, _ in INFO_VECTOR_SLICES))
         self._info_keys += ("termination_reason", "terminated_by")
@@ -267,7 +270,9 @@ class FormationParallelEnv(ParallelEnv):
         else:
             infos = self._lean_infos(TERMINATION_REASONS[code], self._vessel.item())
         terminations = dict.fromkeys(agents, terminated)
-        truncations = dict.fromkeys(agents, truncated)
+        # (a copy of a 3-entry dict costs a quarter of a fromkeys)
+        same = truncated == terminated
+        truncations = terminations.copy() if same else dict.fromkeys(agents, truncated)
         if self.render_mode is not None:
             self._trail.append(np.array(self.sim.state.eta[0, :, :2]))
             del self._trail[:-TRAIL_LENGTH]
@@ -312,7 +317,10 @@ class FormationParallelEnv(ParallelEnv):
                 f"missing {missing}, unknown {unknown}"
             )
         try:
-            out = np.array([[actions[a] for a in self.possible_agents]], dtype=np.float64)
+            ordered = self._actions_in_order(actions)
+            if len(self._action_spaces) == 1:
+                ordered = (ordered,)
+            out = np.array([ordered], dtype=np.float64)
         except (TypeError, ValueError):
             out = None
         if out is None or out.shape != self._action_shape:

@@ -129,10 +129,10 @@ class StepPipeline:
         if self._fused:
             info_terms = self._n_terms if gather_info else -1
             args = self._fixed_args
-            status = env_step(action, *sim.noise_buffers(), info_terms, *args)
+            status = env_step(action, *sim.noise_buffers, info_terms, *args)
             if status == STEP_NOISE_SHORT:  # refill (from each env's generator), then step
                 sim.noise_for(self.steps_per_action, rngs)
-                status = env_step(action, *sim.noise_buffers(), info_terms, *args)
+                status = env_step(action, *sim.noise_buffers, info_terms, *args)
             return None if status == STEP_BAD_ACTION else features.outputs
         if not finite_then_clip(action, 1.0):
             return None
