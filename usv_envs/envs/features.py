@@ -212,15 +212,7 @@ class Features:
             residual,
             *self.outputs,
         )
-        return self.results()
-
-    def results(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """What :meth:`compute` returns, from the buffers the compiled kernel last filled."""
         return self._obs.copy(), self._terms, self._reason > 0, self._reason, self._vessel
-
-    def fresh_obs(self) -> np.ndarray:
-        """A copy of the observations the compiled kernel last wrote."""
-        return self._obs.copy()
 
     # ------------------------------------------------------------------ observations
     def observations(self, sim: FormationSim, last_action: np.ndarray) -> np.ndarray:

@@ -318,7 +318,7 @@ class FormationParallelEnv(ParallelEnv):
             )
         try:
             ordered = self._actions_in_order(actions)
-            if len(self._action_spaces) == 1:
+            if self._action_shape[1] == 1:  # one agent: itemgetter gave the bare value
                 ordered = (ordered,)
             out = np.array([ordered], dtype=np.float64)
         except (TypeError, ValueError):
