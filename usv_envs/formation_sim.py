@@ -261,7 +261,7 @@ class FormationSim:
         at least n_steps unread rows, drawn from its own generator when it ran short. Calm
         seas get a zero block (its position never advances)."""
         if not self._sea.enabled:
-            return self._no_noise, self._no_noise_pos
+            return self.noise_buffers[:2]
         if self.n_envs == 1:  # .item(): a numpy scalar read costs twice as much
             if self._noise_end.item() - self._noise_pos.item() >= n_steps or not (
                 active is None or active[0]

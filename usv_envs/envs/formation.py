@@ -242,7 +242,7 @@ class FormationParallelEnv(ParallelEnv):
         self._pipeline.restart(slice(None))
         self._obs = self._pipeline.observe()[0]
         self._trail = [np.array(self.sim.state.eta[0, :, :2])]
-        infos = self._reset_infos() if cfg.diagnostics else self._lean_infos("", -1)
+        infos = self._reset_infos() if cfg.diagnostics else self._lean_infos(0)
         if self.render_mode == "human":
             self.render()
         return self._obs_dict(), infos
@@ -264,11 +264,8 @@ class FormationParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, self._rewards_row.tolist(), strict=True))
         if diagnostics:
             infos = self._infos(TERMINATION_REASONS[code], self._vessel.item())
-        elif code == 0:
-            no_end = self._no_end
-            infos = {agent: no_end.copy() for agent in agents}
         else:
-            infos = self._lean_infos(TERMINATION_REASONS[code], self._vessel.item())
+            infos = self._lean_infos(code)
         terminations = dict.fromkeys(agents, terminated)
         # (a copy of a 3-entry dict costs a quarter of a fromkeys)
         same = truncated == terminated
@@ -360,9 +357,14 @@ class FormationParallelEnv(ParallelEnv):
             infos[agent] = dict(zip(keys, row))  # noqa: B905
         return infos
 
-    def _lean_infos(self, reason: str, by: int) -> dict[str, dict]:
-        """The info dicts with ``diagnostics=False``: the termination entries only."""
-        name = self.possible_agents[by] if by >= 0 else ""
+    def _lean_infos(self, code: int) -> dict[str, dict]:
+        """The info dicts with ``diagnostics=False`` after a step that ended with
+        termination ``code`` (0: none, as after a reset): the termination entries only."""
+        if code == 0:  # every step but the last: copies of one template
+            no_end = self._no_end
+            return {agent: no_end.copy() for agent in self.agents}
+        reason = TERMINATION_REASONS[code]
+        name = self.possible_agents[self._vessel.item()]
         return {a: {"termination_reason": reason, "terminated_by": name} for a in self.agents}
 
     def _reset_infos(self) -> dict[str, dict]:
