@@ -88,6 +88,27 @@ def test_bad_actions_raise_and_change_nothing(actions, message):
         np.testing.assert_array_equal(before[k], v)
 
 
+def test_actions_in_any_memory_layout_step_alike():
+    """A Fortran-ordered or strided action array steps like its C-ordered copy (the
+    compiled step needs C order; a Fortran-ordered copy once raised inside numba)."""
+    actions = np.random.default_rng(3).uniform(-1, 1, size=(4, 3, 2)).astype(np.float32)
+    layouts = {
+        "C": actions,
+        "Fortran": np.asfortranarray(actions),
+        "transposed view": np.transpose(actions.transpose(2, 1, 0).copy(), (2, 1, 0)),
+        "strided view": np.repeat(actions, 2, axis=2)[..., ::2],
+    }
+    results = {}
+    for name, a in layouts.items():
+        np.testing.assert_array_equal(a, actions)
+        venv = FormationVectorEnv(4, scenario="random")
+        venv.reset(seed=0)
+        results[name] = venv.step(a)[:2]
+    for name, (obs, rew) in results.items():
+        np.testing.assert_array_equal(obs, results["C"][0], err_msg=name)
+        np.testing.assert_array_equal(rew, results["C"][1], err_msg=name)
+
+
 def test_seed_list_and_rng_independence():
     a = FormationVectorEnv(2, scenario="random")
     obs_a, _ = a.reset(seed=[5, 9])

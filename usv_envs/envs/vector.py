@@ -165,7 +165,9 @@ class FormationVectorEnv:
     def _validate(self, actions: Any) -> np.ndarray:
         expected = (self.num_envs, self.n_vessels, 2)
         try:
-            a = np.array(actions, dtype=np.float64)  # a copy: the caller's array is not clipped
+            # A C-ordered copy: the caller's array is not clipped, and the compiled step
+            # takes C-contiguous actions (numba raised on a Fortran-ordered copy).
+            a = np.array(actions, dtype=np.float64, order="C")
         except (TypeError, ValueError) as exc:
             raise ValueError(f"actions must be numeric with shape {expected}: {exc}") from None
         if a.shape != expected:
