@@ -186,8 +186,7 @@ class FormationParallelEnv(ParallelEnv):
         self._obs = np.zeros((n, self.features.obs_dim), np.float32)  # the last observations
         self._cycle = 0
         self._rngs: list[np.random.Generator] = []
-        self._agent_set = frozenset(self.possible_agents)
-        self._action_shape = (1, n, 2)
+        self._action_shape = (n, 2)
         # The agents' actions in agent order, in one C call (of one key, itemgetter returns
         # the bare value: _validate wraps it).
         self._actions_in_order = operator.itemgetter(*self.possible_agents)
@@ -260,8 +259,11 @@ class FormationParallelEnv(ParallelEnv):
         terminated = code > 0
         truncated = (not terminated) and self._cycle >= self.max_cycles
         agents = self.agents  # agents leave together: live = possible
-        obs = dict(zip(agents, obs_rows, strict=True))
-        rewards = dict(zip(agents, self._rewards_row.tolist(), strict=True))
+        # Every zip in the step pairs the N agents with N rows of the (N, ...) buffers, so
+        # none checks lengths: a strict zip over a numpy array costs about 0.5 us (its
+        # iterator's exhaustion is an exception), over a list about 0.15 us.
+        obs = dict(zip(agents, obs_rows, strict=False))
+        rewards = dict(zip(agents, self._rewards_row.tolist(), strict=False))
         if diagnostics:
             infos = self._infos(TERMINATION_REASONS[code], self._vessel.item())
         else:
@@ -306,7 +308,13 @@ class FormationParallelEnv(ParallelEnv):
                 f"actions must be a dict mapping each agent to an array of shape (2,), "
                 f"got {type(actions).__name__}"
             )
-        if actions.keys() != self._agent_set:  # agents leave together: live = possible
+        n = self._action_shape[0]
+        try:  # agents leave together: live = possible
+            ordered = self._actions_in_order(actions)
+            keys_ok = len(actions) == n  # every agent's key there: any other is extra
+        except KeyError:  # an agent's key is missing
+            keys_ok = False
+        if not keys_ok:
             missing = [a for a in self.agents if a not in actions]
             unknown = [a for a in actions if a not in self.agents]
             raise ValueError(
@@ -314,15 +322,16 @@ class FormationParallelEnv(ParallelEnv):
                 f"missing {missing}, unknown {unknown}"
             )
         try:
-            ordered = self._actions_in_order(actions)
-            if self._action_shape[1] == 1:  # one agent: itemgetter gave the bare value
+            if n == 1:  # one agent: itemgetter gave the bare value
                 ordered = (ordered,)
-            out = np.array([ordered], dtype=np.float64)
+            # (N, 2) and then a view with the env axis: numpy builds it in half the time
+            # of the nested (1, N, 2) (about 0.5 us a step)
+            out = np.array(ordered, dtype=np.float64)
         except (TypeError, ValueError):
             out = None
         if out is None or out.shape != self._action_shape:
             self._explain_bad_action(actions)
-        return out
+        return out[None]
 
     def _explain_bad_action(self, actions: Mapping[str, Any]) -> None:
         for agent in self.possible_agents:
@@ -339,7 +348,7 @@ class FormationParallelEnv(ParallelEnv):
         raise ValueError("actions must be finite arrays of shape (2,)")  # pragma: no cover
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
-        return dict(zip(self.possible_agents, self._obs, strict=True))
+        return dict(zip(self.possible_agents, self._obs, strict=False))  # N and N rows
 
     def _infos(self, reason: str, by: int) -> dict[str, dict]:
         """The per-agent info dicts of the step just taken (keys: ``_info_keys``)."""
@@ -347,14 +356,14 @@ class FormationParallelEnv(ParallelEnv):
         parts, keys = self._vector_parts, self._info_keys
         infos = {}
         # Each row is a list of floats; the per-agent arrays are views of this step's copy.
+        # N agents, N rows (see step), and every row has len(keys) entries by construction
+        # (tested): no zip checks lengths, which would add a fifth to the cost of these dicts.
         for agent, row, vector in zip(
-            self.possible_agents, self._info_rows.tolist(), self._info_vectors.copy(), strict=True
+            self.possible_agents, self._info_rows.tolist(), self._info_vectors.copy(), strict=False
         ):
             row += parts(vector)
             row += tail
-            # Every row has len(keys) entries by construction (tested); zip's strict check
-            # would add a fifth to the cost of these dicts.
-            infos[agent] = dict(zip(keys, row))  # noqa: B905
+            infos[agent] = dict(zip(keys, row, strict=False))
         return infos
 
     def _lean_infos(self, code: int) -> dict[str, dict]:
