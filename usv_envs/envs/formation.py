@@ -197,6 +197,8 @@ class FormationParallelEnv(ParallelEnv):
             *(slice(lo, hi) for _, lo, hi in INFO_VECTOR_SLICES)
         )
         self._no_end = {"termination_reason": "", "terminated_by": ""}  # lean info, copied
+        # terminations / truncations templates, indexed by the flag (copied every step)
+        self._flag_dicts = tuple(dict.fromkeys(self.possible_agents, f) for f in (False, True))
         self._trail: list[np.ndarray] = []
         self._renderer = None
         self.np_random: np.random.Generator | None = None
@@ -268,10 +270,11 @@ class FormationParallelEnv(ParallelEnv):
             infos = self._infos(TERMINATION_REASONS[code], self._vessel.item())
         else:
             infos = self._lean_infos(code)
-        terminations = dict.fromkeys(agents, terminated)
-        # (a copy of a 3-entry dict costs a quarter of a fromkeys)
-        same = truncated == terminated
-        truncations = terminations.copy() if same else dict.fromkeys(agents, truncated)
+        # Copies of the all-False / all-True templates (a dict copy costs a quarter of a
+        # fromkeys; live agents = possible agents while stepping).
+        flags = self._flag_dicts
+        terminations = flags[terminated].copy()
+        truncations = terminations.copy() if truncated == terminated else flags[truncated].copy()
         if self.render_mode is not None:
             self._trail.append(np.array(self.sim.state.eta[0, :, :2]))
             del self._trail[:-TRAIL_LENGTH]
