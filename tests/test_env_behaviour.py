@@ -1,7 +1,9 @@
 """Behaviour of the formation env: determinism, pickling, bad input, physics, rewards."""
 
 import argparse
+import collections
 import pickle
+import types
 
 import numpy as np
 import pytest
@@ -139,6 +141,14 @@ def test_missing_and_unknown_agents_are_rejected():
         env.step({"usv_0": [0, 0], "usv_1": [0, 0], "usv_2": [0, 0], "usv_9": [0, 0]})
     with pytest.raises(ValueError, match="must be a dict"):
         env.step([[0, 0]] * 3)
+    # A defaultdict would invent a missing agent's action when read: it is rejected, and
+    # left as it was; any other Mapping with the right keys is accepted.
+    partial = collections.defaultdict(lambda: [0, 0], {"usv_0": [0, 0], "usv_9": [0, 0]})
+    with pytest.raises(ValueError, match=r"missing \['usv_1', 'usv_2'\]"):
+        env.step(partial)
+    assert sorted(partial) == ["usv_0", "usv_9"]
+    obs, *_ = env.step(types.MappingProxyType({a: [0.1, 0.0] for a in env.agents}))
+    assert set(obs) == set(env.possible_agents)
 
 
 def test_constant_full_thrust_reaches_the_predicted_steady_speed():

@@ -190,6 +190,7 @@ class FormationParallelEnv(ParallelEnv):
         # The agents' actions in agent order, in one C call (of one key, itemgetter returns
         # the bare value: _validate wraps it).
         self._actions_in_order = operator.itemgetter(*self.possible_agents)
+        self._agent_set = frozenset(self.possible_agents)  # keys of a Mapping other than dict
         # Keys of a step's per-agent info dict, in the order _infos fills them.
         self._info_keys = (*INFO_KEYS, *(key for key, _, _ in INFO_VECTOR_SLICES))
         self._info_keys += ("termination_reason", "terminated_by")
@@ -306,17 +307,23 @@ class FormationParallelEnv(ParallelEnv):
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
         """(1, N, 2) float64 actions; raises ValueError (and changes nothing) on bad keys,
         types or shapes. The step checks finiteness (and clips) in its compiled call."""
-        if type(actions) is not dict and not isinstance(actions, Mapping):
+        n = self._action_shape[0]
+        # Agents leave together: the live agents are the possible ones.
+        if type(actions) is dict:  # a plain dict: a missing key raises KeyError
+            try:
+                ordered = self._actions_in_order(actions)
+                keys_ok = len(actions) == n  # every agent's key there: any other is extra
+            except KeyError:
+                keys_ok = False
+        elif isinstance(actions, Mapping):  # e.g. a defaultdict: reading would add keys
+            keys_ok = actions.keys() == self._agent_set
+            if keys_ok:
+                ordered = self._actions_in_order(actions)
+        else:
             raise ValueError(
                 f"actions must be a dict mapping each agent to an array of shape (2,), "
                 f"got {type(actions).__name__}"
             )
-        n = self._action_shape[0]
-        try:  # agents leave together: live = possible
-            ordered = self._actions_in_order(actions)
-            keys_ok = len(actions) == n  # every agent's key there: any other is extra
-        except KeyError:  # an agent's key is missing
-            keys_ok = False
         if not keys_ok:
             missing = [a for a in self.agents if a not in actions]
             unknown = [a for a in actions if a not in self.agents]
