@@ -88,6 +88,7 @@ def _state(env):
         ({"usv_2": [0.0, 0.0, 0.0]}, r"usv_2 must have shape \(2,\)"),
         ({"usv_0": [[0.0, 0.0]]}, r"usv_0 must have shape \(2,\)"),
         ({"usv_0": "fast"}, "usv_0 must be numeric"),
+        ({"usv_1": None}, "usv_1 must be numeric with shape \\(2,\\), got None"),
     ],
 )
 def test_bad_actions_raise_and_change_nothing(bad, message):

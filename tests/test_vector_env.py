@@ -72,6 +72,7 @@ def test_batched_infos_and_spaces():
         (np.zeros((4, 3)), r"shape \(4, 3, 2\)"),
         (np.full((4, 3, 2), np.nan), "env 0, agent usv_0"),
         ("go", "numeric"),
+        (None, "numeric with shape .*got None"),
     ],
 )
 def test_bad_actions_raise_and_change_nothing(actions, message):

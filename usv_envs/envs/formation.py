@@ -345,6 +345,8 @@ class FormationParallelEnv(ParallelEnv):
 
     def _explain_bad_action(self, actions: Mapping[str, Any]) -> None:
         for agent in self.possible_agents:
+            if actions[agent] is None:  # numpy would read it as a NaN of shape ()
+                raise ValueError(f"action of {agent} must be numeric with shape (2,), got None")
             try:
                 a = np.asarray(actions[agent], dtype=np.float64)
             except (TypeError, ValueError) as exc:

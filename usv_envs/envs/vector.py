@@ -164,6 +164,8 @@ class FormationVectorEnv:
 
     def _validate(self, actions: Any) -> np.ndarray:
         expected = (self.num_envs, self.n_vessels, 2)
+        if actions is None:  # numpy would read it as a NaN of shape ()
+            raise ValueError(f"actions must be numeric with shape {expected}, got None")
         try:
             # A C-ordered copy: the caller's array is not clipped, and the compiled step
             # takes C-contiguous actions (numba raised on a Fortran-ordered copy).
