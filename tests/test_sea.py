@@ -95,15 +95,18 @@ def test_compiled_normals_are_numpys_normals_bit_for_bit():
         assert ours.bit_generator.state == theirs.bit_generator.state
 
 
-def test_batched_refill_draws_numpys_normals_from_each_envs_generator():
+@pytest.mark.parametrize("kernel", ["refill_noise", "refill_noise_parallel"])
+def test_batched_refill_draws_numpys_normals_from_each_envs_generator(kernel):
     """refill_noise rebuilds each env's Generator from its address row: the rows it appends
     are that generator's rng.standard_normal draws, unread rows move to the front, and each
-    generator ends in numpy's state."""
+    generator ends in numpy's state. The threaded variant (envs on numba's threads) too."""
     import copy
     import pickle
 
+    from usv_envs import sea
     from usv_envs.rng_handle import GeneratorTable
-    from usv_envs.sea import refill_noise
+
+    refill_noise = getattr(sea, kernel)
 
     chunk, width = 50, 4
     noise = np.zeros((3, 2 * chunk, width))

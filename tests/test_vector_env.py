@@ -157,15 +157,50 @@ def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels, coordina
 
 
 def test_threaded_kernel_agrees_with_the_serial_one():
-    serial = FormationVectorEnv(6, scenario="random", num_threads=1)
-    threaded = FormationVectorEnv(6, scenario="random", num_threads=2)
+    """Threads run the physics, the sea-noise refills and the features; every output of every
+    step (auto-resets and several refills included) is the serial one, bit for bit."""
+    kwargs = {"scenario": "random", "max_cycles": 25}
+    serial = FormationVectorEnv(6, **kwargs, num_threads=1)
+    threaded = FormationVectorEnv(6, **kwargs, num_threads=2)
+    assert threaded.sim.parallel and not serial.sim.parallel
     o1, _ = serial.reset(seed=5)
     o2, _ = threaded.reset(seed=5)
-    for a in np.random.default_rng(0).uniform(-1, 1, size=(30, 6, 3, 2)):
-        o1, r1, *_ = serial.step(a)
-        o2, r2, *_ = threaded.step(a)
     np.testing.assert_array_equal(o1, o2)
-    np.testing.assert_array_equal(r1, r2)
+    for a in np.random.default_rng(0).uniform(-1, 1, size=(60, 6, 3, 2)):
+        out1, out2 = serial.step(a), threaded.step(a)
+        for x, y in zip(out1[:4], out2[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        _assert_same_infos(out1[4], out2[4])
+
+
+def _assert_same_infos(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], dict):  # final_info
+            _assert_same_infos(a[key], b[key])
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_threaded_refill_keeps_a_shared_generator_on_one_thread():
+    """Envs that share one generator (a caller's choice in FormationSim) draw from it in env
+    order, as serially: drawing it from two threads at once would race."""
+    from usv_envs.formation_sim import FormationSim, SimConfig
+    from usv_envs.scenarios import paper_initial_state
+
+    def run(num_threads):
+        sim = FormationSim(SimConfig(), n_envs=4, num_threads=num_threads)
+        shared = np.random.default_rng(3)
+        rngs = [shared] * 4
+        eta0, nu0 = paper_initial_state(3)
+        sim.reset(rngs, np.stack([eta0] * 4), np.stack([nu0] * 4))
+        for _ in range(40):
+            sim.step(None, True, 5, rngs)
+        return sim.state.eta.copy(), shared.bit_generator.state
+
+    (eta1, state1), (eta2, state2) = run(1), run(2)
+    np.testing.assert_array_equal(eta1, eta2)
+    assert state1 == state2
 
 
 @pytest.mark.parametrize("calls", [[1] * 120, [5] * 24, [7, 50, 3, 60], [120]])

@@ -17,7 +17,13 @@ from usv_envs.control import CTRL_FIELDS, C
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
 from usv_envs.paths import Path, paper_path
 from usv_envs.rng_handle import GeneratorTable
-from usv_envs.sea import SeaParams, initial_sea_state, refill_noise, sea_params
+from usv_envs.sea import (
+    SeaParams,
+    initial_sea_state,
+    refill_noise,
+    refill_noise_parallel,
+    sea_params,
+)
 from usv_envs.simulator import (
     RECORD_FIELDS,
     SeaKernelParams,
@@ -33,6 +39,13 @@ PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (
 # serves several env steps (a call costs microseconds, which dominated the batched step).
 NOISE_CHUNK_BYTES = 16384
 NORMALS_PER_VESSEL_STEP = 12  # 2 half steps x 3 DOF x 2 wave-filter inputs
+
+
+def _use_threads(n: int) -> None:
+    """Run the next threaded kernel on n numba threads (numba's setting is per thread)."""
+    import numba
+
+    numba.set_num_threads(n)
 
 
 def default_offsets(n_vessels: int, spacing: float = 100.0) -> tuple[tuple[float, float], ...]:
@@ -224,9 +237,7 @@ class FormationSim:
         noise, noise_pos = self.noise_for(n_steps, rngs, active)
         parallel = self.parallel
         if parallel:
-            import numba
-
-            numba.set_num_threads(self.num_threads)
+            _use_threads(self.num_threads)
         advance(
             self.state,
             n_steps,
@@ -280,8 +291,15 @@ class FormationSim:
             self._set_noise_buffers()
         for b in short.tolist():
             self._generators.update(b, rngs[b])
-        refill_noise(
-            self._generators.rows,
+        rows = self._generators.rows
+        refill = refill_noise
+        # On threads only when no two of these envs share a bit generator (its state address
+        # is column 0): one generator drawn from two threads would race.
+        if self.parallel and short.size > 1 and np.unique(rows[short, 0]).size == short.size:
+            refill = refill_noise_parallel
+            _use_threads(self.num_threads)
+        refill(
+            rows,
             short,
             self._noise,
             self._noise_pos,

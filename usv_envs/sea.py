@@ -16,9 +16,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy.linalg import expm
 
+from usv_envs.jit_variants import renamed
 from usv_envs.rng_handle import generator_at
 
 CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
@@ -166,8 +167,7 @@ def fill_standard_normal(rng, out):  # pragma: no cover - compiled
         flat[k] = rng.standard_normal()
 
 
-@njit(cache=True)
-def refill_noise(
+def _refill_noise_body(
     generators, envs, noise, noise_pos, noise_end, chunk, n_steps
 ):  # pragma: no cover - compiled
     """Make n_steps unread noise rows ready for each env b in ``envs``.
@@ -179,7 +179,8 @@ def refill_noise(
     n_steps + chunk - 1 rows). The numbers drawn are numpy's ``standard_normal``, bit for
     bit: one call for k chunks draws what k calls of one chunk would.
     """
-    for b in envs:
+    for c in prange(envs.shape[0]):  # envs draw from their own generators: threads may share
+        b = envs[c]
         pos, end = noise_pos[b], noise_end[b]
         left = end - pos
         chunks = -(-(n_steps - left) // chunk)
@@ -193,6 +194,15 @@ def refill_noise(
             flat[k] = rng.standard_normal()
         noise_pos[b] = 0
         noise_end[b] = new_end
+
+
+refill_noise = njit(cache=True)(renamed(_refill_noise_body, "refill_noise"))
+# The same on numba's threads, one env per iteration: for a threaded step of many envs,
+# where a serial refill took a fifth of the step. Each env's generator must be its own
+# object (no two rows of ``envs`` may share a bit generator).
+refill_noise_parallel = njit(cache=True, parallel=True)(
+    renamed(_refill_noise_body, "refill_noise_parallel")
+)
 
 
 def simulate_sea(

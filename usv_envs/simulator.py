@@ -25,7 +25,6 @@ surge set points to theta_0.
 from __future__ import annotations
 
 import math
-import types
 from typing import NamedTuple
 
 import numpy as np
@@ -36,6 +35,7 @@ from usv_envs.borrow import borrowed, borrowed_block
 from usv_envs.control import N_CTRL, C, initial_filter_states, reference_control
 from usv_envs.dynamics import body_acceleration
 from usv_envs.guidance import path_parameter_rate_body
+from usv_envs.jit_variants import renamed
 from usv_envs.observer import lumped_disturbance, observer_estimate, observer_rate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import (
@@ -577,23 +577,9 @@ def _advance_body(
             noise_pos[b] += n_steps
 
 
-def _renamed(fn, name: str, **replace_globals):
-    """A copy of ``fn`` under another name (and optionally other globals). numba names a cache
-    file after the function's qualified name and line: two jits of one function (serial and
-    parallel) would share it and each load the other's machine code (seen: the threaded
-    kernel ran serially, and the serial one crashed, in the second process that used the
-    cache)."""
-    code = fn.__code__.replace(co_name=name, co_qualname=name)
-    namespace = {**fn.__globals__, **replace_globals} if replace_globals else fn.__globals__
-    clone = types.FunctionType(code, namespace, name, fn.__defaults__, fn.__closure__)
-    clone.__qualname__ = name
-    clone.__module__ = fn.__module__
-    return clone
-
-
-_advance_serial_body = njit(cache=True)(_renamed(_advance_body, "_advance_serial_body"))
+_advance_serial_body = njit(cache=True)(renamed(_advance_body, "_advance_serial_body"))
 _advance_parallel_body = njit(cache=True, parallel=True)(
-    _renamed(_advance_body, "_advance_parallel_body")
+    renamed(_advance_body, "_advance_parallel_body")
 )
 
 
@@ -613,16 +599,16 @@ def _advance_entry(
     n_envs = nseg.shape[0]
     state = state_views(borrowed(buf), n_envs, n_vessels, max_segments)
     scratch = work_views(borrowed(work), n_envs)
-    _body(  # noqa: F821 - each clone binds its own body (see _renamed below)
+    _body(  # noqa: F821 - each clone binds its own body (see renamed below)
         n_steps, dt, plant, model, g, sea_p, use_reference, borrowed(tau_offset),
         borrowed(noise), borrowed(noise_pos), borrowed(nseg), borrowed(active),
         *(state + scratch),
     )  # fmt: skip
 
 
-_advance = njit(cache=True)(_renamed(_advance_entry, "_advance", _body=_advance_serial_body))
+_advance = njit(cache=True)(renamed(_advance_entry, "_advance", _body=_advance_serial_body))
 _advance_parallel = njit(cache=True)(
-    _renamed(_advance_entry, "_advance_parallel", _body=_advance_parallel_body)
+    renamed(_advance_entry, "_advance_parallel", _body=_advance_parallel_body)
 )
 
 

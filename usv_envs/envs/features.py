@@ -185,11 +185,18 @@ class Features:
             named = self.rewards(sim, energy_rate, action_change, terminated)
             terms = np.stack([named[name] for name in (*REWARD_TERMS, "total")], axis=-1)
             return self.observations(sim, last_action), terms, terminated, reason, vessel
-        from usv_envs.envs.features_kernel import compute_features
+        from usv_envs.envs import features_kernel
 
         st = sim.state
         lookahead, limits, scales, weights, corridor, dist, coord, frame, residual = self.constants
-        compute_features(
+        # A threaded simulation computes its features on the same threads (its step has just
+        # set numba's thread count).
+        kernel = (
+            features_kernel.compute_features_parallel
+            if sim.parallel
+            else features_kernel.compute_features
+        )
+        kernel(
             st.eta,
             st.nu,
             st.mu,
