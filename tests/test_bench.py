@@ -1,5 +1,9 @@
 """The benchmark functions run (numbers are not asserted: tests do not time anything)."""
 
+import os
+
+import pytest
+
 from training import bench
 
 
@@ -11,6 +15,10 @@ def test_bench_functions_run_and_report_positive_rates():
     assert pendulum is None or pendulum > 0
     mpe = bench.bench_mpe(20)
     assert mpe is None or mpe > 0
+    floor = bench.bench_floor(reps=1)
+    assert floor["sea_normals"] > 0 and floor["plant_rk4"] > 0
+    # 10 M vessel-steps/s of 5 physics steps each, on this machine's cores
+    assert floor["budget_for_target"] == pytest.approx(20.0 * (os.cpu_count() or 1))
 
 
 def test_bench_table_lists_every_measurement():
@@ -21,6 +29,11 @@ def test_bench_table_lists_every_measurement():
         "vector_threads": 2,
         "vector_vessel_steps_per_s_threaded": {"1024": 4.0},
         "vector_scaling_vessel_steps_per_s": {"3": 5.0},
+        "vector_floor_ns_per_vessel_physics_step": {
+            "sea_normals": 41.3,
+            "plant_rk4": 30.0,
+            "budget_for_target": 40.0,
+        },
         "mpe2_env": "simple_spread_v3",
         "mpe2_simple_spread_steps_per_s": None,
         "pendulum_v1_steps_per_s": 6.0,
@@ -37,6 +50,8 @@ def test_bench_table_lists_every_measurement():
     assert "| MPE2 simple_spread_v3 (parallel) | n/a steps/s |" in table
     assert "2 numba threads" in table and "25.0 %" in table and "0.50x" in table
     assert "envs on 2 numba threads: env share | 12.5 % (8 vessel-steps/s)" in table
+    assert "| floor: the sea's 12 unit normals, per vessel and physics step | 41.3 ns |" in table
+    assert "| budget at 10 M vessel-steps/s, per vessel and physics step | 40.0 ns |" in table
 
 
 def test_ppo_share_runs_the_shipped_residual_config():

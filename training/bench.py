@@ -5,7 +5,9 @@ Gymnasium Box costs about 18 us, more than the env step we measure). Rates:
 
 * ParallelEnv: env steps/s of one 3-vessel ``formation_v0.parallel_env`` (full, residual).
 * FormationVectorEnv: vessel-steps/s (env steps x vessels; controller, observation, reward
-  and auto-reset included) at several num_envs and n_vessels.
+  and auto-reset included) at several num_envs and n_vessels; and two lower bounds per
+  vessel and physics step (the sea's normals, the bare plant's RK4) beside the budget the
+  10 M vessel-steps/s target leaves.
 * MPE2 ``simple_spread_v3`` (parallel API) and Gymnasium ``Pendulum-v1``, when installed.
 * The env's share of wall time in SB3 PPO training with the shipped residual config.
 """
@@ -73,6 +75,51 @@ def bench_vector(num_envs: int, n_vessels: int, n_vessel_steps: int, num_threads
     venv.step(actions[0])
     calls = max(3, n_vessel_steps // (num_envs * n_vessels))
     return _rate(lambda k: venv.step(actions[k & 7]), calls) * num_envs * n_vessels
+
+
+VECTOR_TARGET = 10_000_000  # vessel-steps/s, the performance issue's vector-env target
+
+
+def bench_floor(reps: int = 7) -> dict[str, float]:
+    """Lower bounds on the vector env's cost per vessel and physics step [ns], and the budget
+    the vector target leaves.
+
+    Two parts that every physics step must run, timed alone with the shipped kernels (best of
+    ``reps``): drawing the sea's unit normals (12 per vessel and physics step: the exact
+    half-step discretisation of SPEC Sec. 3) and the bare plant's RK4 step with the input
+    held (no sea filter, observer, controller, path or features). The budget is what
+    VECTOR_TARGET leaves on all of this machine's cores in residual mode (default
+    decimation).
+    """
+    from usv_envs.dynamics import plant_rk4
+    from usv_envs.envs.config import EnvConfig
+    from usv_envs.formation_sim import NORMALS_PER_VESSEL_STEP
+    from usv_envs.sea import fill_standard_normal
+
+    def best(fn) -> float:
+        times = []
+        for _ in range(reps):
+            start = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - start)
+        return min(times)
+
+    rng = np.random.default_rng(0)
+    normals = np.empty(500_000)
+    fill_standard_normal(rng, normals[:8])  # load the compiled kernel
+    per_normal = best(lambda: fill_standard_normal(rng, normals)) / normals.size
+    n_vessels, n_steps = 3072, 50
+    eta = np.zeros((n_vessels, 3))
+    nu = np.tile([8.0, 0.0, 0.0], (n_vessels, 1))  # [m/s, m/s, rad/s]
+    tau = np.tile([3400.0, 500.0], (n_vessels, 1))  # steady thrust, a turn [N, N m]
+    plant_rk4(eta, nu, tau, 0.05, 1)
+    per_step = best(lambda: plant_rk4(eta, nu, tau, 0.05, n_steps)) / (n_vessels * n_steps)
+    physics_steps = EnvConfig(action_mode="residual").steps_per_action
+    return {
+        "sea_normals": 1e9 * NORMALS_PER_VESSEL_STEP * per_normal,
+        "plant_rk4": 1e9 * per_step,
+        "budget_for_target": 1e9 * (os.cpu_count() or 1) / (VECTOR_TARGET * physics_steps),
+    }
 
 
 def mpe_simple_spread() -> tuple[str, Any] | None:
@@ -204,6 +251,7 @@ def run(quick: bool, ppo: bool) -> dict[str, Any]:
         result["vector_scaling_vessel_steps_per_s"][str(n_vessels)] = bench_vector(
             64, n_vessels, int(300_000 * scale)
         )
+    result["vector_floor_ns_per_vessel_physics_step"] = bench_floor()
     mpe = bench_mpe(n)
     pendulum = bench_pendulum(n)
     found = mpe_simple_spread()
@@ -244,6 +292,14 @@ def format_table(r: dict[str, Any]) -> str:
         lines.append(
             f"| FormationVectorEnv, residual, num_envs=64, n_vessels={k} | {f(v)} vessel-steps/s |"
         )
+    floor = r.get("vector_floor_ns_per_vessel_physics_step")
+    if floor:
+        for key, label in (
+            ("sea_normals", "floor: the sea's 12 unit normals"),
+            ("plant_rk4", "floor: bare plant RK4, input held"),
+            ("budget_for_target", f"budget at {VECTOR_TARGET / 1e6:.0f} M vessel-steps/s"),
+        ):
+            lines.append(f"| {label}, per vessel and physics step | {floor[key]:.1f} ns |")
     mpe = f(r["mpe2_simple_spread_steps_per_s"])
     lines.append(f"| MPE2 {r.get('mpe2_env') or 'simple_spread'} (parallel) | {mpe} steps/s |")
     lines.append(f"| Gymnasium Pendulum-v1 | {f(r['pendulum_v1_steps_per_s'])} steps/s |")
