@@ -15,13 +15,10 @@ from numba import njit, prange
 
 from usv_envs.borrow import borrowed
 from usv_envs.control import C
-from usv_envs.jit_variants import renamed
 from usv_envs.paths import curvature_at, offset_speed_factor
 
 _XE, _YE, _PSIT, _UD, _CHID = C["x_e"], C["y_e"], C["psi_t"], C["u_d"], C["chi_d"]
 _FX, _FY, _HU, _TD = C["form_x"], C["form_y"], C["tau_hat_u"], C["theta_dot"]
-_THREADED = False  # each compiled clone below binds its own value
-_THREAD_CHUNKS = 64  # env chunks of the threaded clone: balanced for up to dozens of threads
 
 
 @njit(cache=True, inline="always")
@@ -39,184 +36,8 @@ def _cost(x: float, scale: float, clip: float) -> float:
     return min(a, clip)
 
 
-def _compute_features_body(
-    eta,
-    nu,
-    mu,
-    ctrl,
-    theta,
-    seg,
-    nseg,
-    lookahead,
-    last_action,
-    limits,
-    energy_rate,
-    action_change,
-    scales,
-    weights,
-    corridor,
-    observe_dist,
-    observe_coord,
-    offsets,
-    frame,
-    residual,
-    obs,
-    terms,
-    reason,
-    vessel,
-):  # pragma: no cover - compiled
-    # The arrays arrive borrowed (see the entry below).
-    n_envs, n = eta.shape[0], eta.shape[1]
-    lim = scales[11]
-    n_terms = terms.shape[2] - 1
-    # Envs in contiguous chunks (one serially; in the threaded clone a fixed number, which
-    # numba deals out to its threads), so that each chunk allocates its heading scratch once.
-    # (numba.get_num_threads() here would make the kernel uncacheable: a ctypes global.)
-    n_chunks = min(n_envs, _THREAD_CHUNKS) if _THREADED else 1
-    for c in prange(n_chunks):
-        cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
-        sin_psi = np.empty(n)
-        for b in range(c * n_envs // n_chunks, (c + 1) * n_envs // n_chunks):
-            seg_b = seg[b]  # one view per env
-            nseg_b = nseg[b]
-            for i in range(n):
-                cos_psi[i] = math.cos(eta[b, i, 2])
-                sin_psi[i] = math.sin(eta[b, i, 2])
-            # Termination first: the termination and alive terms need it.
-            code = 0
-            who = -1
-            for check in range(4):
-                for i in range(n):
-                    if check == 0:
-                        hit = corridor > 0.0 and abs(ctrl[b, i, _YE]) > corridor
-                    elif check == 1:
-                        hit = abs(nu[b, i, 2]) > scales[15]
-                    elif check == 2:
-                        hit = math.hypot(nu[b, i, 0], nu[b, i, 1]) > scales[16]
-                    else:
-                        hit = False
-                        for j in range(3):
-                            if not (
-                                math.isfinite(eta[b, i, j])
-                                and math.isfinite(nu[b, i, j])
-                                and math.isfinite(mu[b, i, j])
-                            ):
-                                hit = True
-                    if hit:
-                        code = check + 1
-                        who = i
-                        break
-            reason[b] = code
-            vessel[b] = who
-            terminated = code > 0
-            team = 0.0
-            for i in range(n):
-                team += _cost(math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY]), scales[12], scales[14])
-            team /= n
-            theta_mean = 0.0
-            for i in range(n):
-                theta_mean += theta[b, i]
-            theta_mean /= n
-            for i in range(n):
-                psi = eta[b, i, 2]
-                cp = cos_psi[i]
-                sp = sin_psi[i]
-                u, v, r = nu[b, i, 0], nu[b, i, 1], nu[b, i, 2]
-                o = obs[b, i]
-                k = 0
-                o[k] = _clipped(ctrl[b, i, _YE] / scales[0], lim)
-                o[k + 1] = _clipped(ctrl[b, i, _XE] / scales[0], lim)
-                o[k + 2] = _clipped(math.sin(ctrl[b, i, _PSIT]), lim)
-                o[k + 3] = _clipped(math.cos(ctrl[b, i, _PSIT]), lim)
-                htp = psi - ctrl[b, i, _CHID]
-                o[k + 4] = _clipped(math.sin(htp), lim)
-                o[k + 5] = _clipped(math.cos(htp), lim)
-                o[k + 6] = _clipped((u - ctrl[b, i, _UD]) / scales[6], lim)
-                o[k + 7] = _clipped(u / scales[3], lim)
-                o[k + 8] = _clipped(v / scales[4], lim)
-                o[k + 9] = _clipped(r / scales[5], lim)
-                k = 10
-                for m in range(lookahead.shape[0]):
-                    kappa = curvature_at(seg_b, nseg_b, theta[b, i] + lookahead[m])
-                    o[k] = _clipped(kappa * scales[7], lim)
-                    k += 1
-                fx, fy = ctrl[b, i, _FX], ctrl[b, i, _FY]
-                o[k] = _clipped((cp * fx + sp * fy) / scales[0], lim)
-                o[k + 1] = _clipped((-sp * fx + cp * fy) / scales[0], lim)
-                k += 2
-                if observe_coord:
-                    o[k] = _clipped((theta[b, 0] - theta[b, i]) / scales[0], lim)
-                    o[k + 1] = _clipped((theta_mean - theta[b, i]) / scales[0], lim)
-                    o[k + 2] = _clipped(ctrl[b, 0, _TD] / scales[3], lim)
-                    k += 3
-                    ox, oy = offsets[b, i, 0], offsets[b, i, 1]
-                    for m in range(lookahead.shape[0]):
-                        s = theta[b, i] + lookahead[m]
-                        sf = offset_speed_factor(seg_b, nseg_b, s, ox, oy, frame)
-                        o[k] = _clipped(sf - 1.0, lim)
-                        k += 1
-                vx_i = u * cp - v * sp
-                vy_i = u * sp + v * cp
-                for j in range(n):
-                    if j == i:
-                        continue
-                    dx = eta[b, j, 0] - eta[b, i, 0]
-                    dy = eta[b, j, 1] - eta[b, i, 1]
-                    cj = cos_psi[j]
-                    sj = sin_psi[j]
-                    dvx = nu[b, j, 0] * cj - nu[b, j, 1] * sj - vx_i
-                    dvy = nu[b, j, 0] * sj + nu[b, j, 1] * cj - vy_i
-                    o[k] = _clipped((cp * dx + sp * dy) / scales[1], lim)
-                    o[k + 1] = _clipped((-sp * dx + cp * dy) / scales[1], lim)
-                    o[k + 2] = _clipped((cp * dvx + sp * dvy) / scales[2], lim)
-                    o[k + 3] = _clipped((-sp * dvx + cp * dvy) / scales[2], lim)
-                    k += 4
-                o[k] = _clipped(last_action[b, i, 0], lim)
-                o[k + 1] = _clipped(last_action[b, i, 1], lim)
-                k += 2
-                if observe_dist:
-                    for j in range(3):
-                        o[k + j] = _clipped(ctrl[b, i, _HU + j] / scales[8 + j], lim)
-                    k += 3
-                if residual:
-                    o[k] = _clipped(ctrl[b, i, 0] / limits[0], lim)
-                    o[k + 1] = _clipped(ctrl[b, i, 1] / limits[1], lim)
-                # Reward terms, in REWARD_TERMS order.
-                t = terms[b, i]
-                formation = _cost(math.hypot(fx, fy), scales[12], scales[14])
-                t[0] = -weights[0] * _cost(ctrl[b, i, _YE], scales[12], scales[14])
-                t[1] = -weights[1] * _cost(ctrl[b, i, _XE], scales[12], scales[14])
-                t[2] = -weights[2] * formation
-                t[3] = -weights[3] * _cost(u - ctrl[b, i, _UD], scales[13], scales[14])
-                e = energy_rate[b, i]
-                t[4] = -weights[4] * (e if e == e else 2.0)
-                da0, da1 = action_change[b, i, 0], action_change[b, i, 1]
-                t[5] = -weights[5] * 0.5 * (da0 * da0 + da1 * da1)
-                t[6] = -weights[6] * team
-                rate = ctrl[b, i, _TD]
-                rate = 0.0 if rate != rate else rate / scales[3]
-                t[7] = weights[7] * min(max(rate, scales[17]), scales[18])
-                t[8] = 0.0 if terminated else weights[8]
-                t[9] = -weights[9] if terminated else 0.0
-                total = 0.0
-                for m in range(n_terms):
-                    total += t[m]
-                t[n_terms] = total
-
-
-_features_serial_body = njit(cache=True, inline="always")(
-    renamed(_compute_features_body, "_features_serial_body", _THREADED=False)
-)
-_features_parallel_body = njit(cache=True, parallel=True)(
-    renamed(_compute_features_body, "_features_parallel_body", _THREADED=True)
-)
-
-
-# The entry borrows the arrays once (usv_envs.borrow): the views and inlined path functions
-# of the body bind them a few dozen times per vessel. It borrows outside the body because
-# numba's parfor pass dropped writes to arrays borrowed inside a parallel body (see
-# usv_envs/simulator.py).
-def _compute_features_entry(
+@njit(cache=True)
+def compute_features(
     eta,
     nu,
     mu,
@@ -249,20 +70,226 @@ def _compute_features_entry(
     weights: cross_track, along_track, formation, speed, effort, action_rate, team, progress,
     alive, termination_penalty. corridor < 0 disables the corridor check.
     """
-    _body(  # noqa: F821 - each clone binds its own body (see renamed below)
-        borrowed(eta), borrowed(nu), borrowed(mu), borrowed(ctrl), borrowed(theta),
-        borrowed(seg), borrowed(nseg), borrowed(lookahead), borrowed(last_action),
-        borrowed(limits), borrowed(energy_rate), borrowed(action_change), borrowed(scales),
-        borrowed(weights), corridor, observe_dist, observe_coord, borrowed(offsets), frame,
-        residual, borrowed(obs), borrowed(terms), borrowed(reason), borrowed(vessel),
-    )  # fmt: skip
+    # Borrow the arrays once (usv_envs.borrow): the views and inlined path functions below
+    # bind them a few dozen times per vessel.
+    eta, nu, mu, ctrl, theta = (
+        borrowed(eta),
+        borrowed(nu),
+        borrowed(mu),
+        borrowed(ctrl),
+        borrowed(theta),
+    )
+    seg, nseg, lookahead, offsets = (
+        borrowed(seg),
+        borrowed(nseg),
+        borrowed(lookahead),
+        borrowed(offsets),
+    )
+    last_action, limits = borrowed(last_action), borrowed(limits)
+    energy_rate, action_change = borrowed(energy_rate), borrowed(action_change)
+    scales, weights = borrowed(scales), borrowed(weights)
+    obs, terms, reason, vessel = borrowed(obs), borrowed(terms), borrowed(reason), borrowed(vessel)
+    n_envs, n = eta.shape[0], eta.shape[1]
+    lim = scales[11]
+    n_terms = terms.shape[2] - 1
+    cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
+    sin_psi = np.empty(n)
+    for b in range(n_envs):
+        seg_b = seg[b]  # one view per env
+        nseg_b = nseg[b]
+        for i in range(n):
+            cos_psi[i] = math.cos(eta[b, i, 2])
+            sin_psi[i] = math.sin(eta[b, i, 2])
+        # Termination first: the termination and alive terms need it.
+        code = 0
+        who = -1
+        for check in range(4):
+            for i in range(n):
+                if check == 0:
+                    hit = corridor > 0.0 and abs(ctrl[b, i, _YE]) > corridor
+                elif check == 1:
+                    hit = abs(nu[b, i, 2]) > scales[15]
+                elif check == 2:
+                    hit = math.hypot(nu[b, i, 0], nu[b, i, 1]) > scales[16]
+                else:
+                    hit = False
+                    for j in range(3):
+                        if not (
+                            math.isfinite(eta[b, i, j])
+                            and math.isfinite(nu[b, i, j])
+                            and math.isfinite(mu[b, i, j])
+                        ):
+                            hit = True
+                if hit:
+                    code = check + 1
+                    who = i
+                    break
+        reason[b] = code
+        vessel[b] = who
+        terminated = code > 0
+        team = 0.0
+        for i in range(n):
+            team += _cost(math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY]), scales[12], scales[14])
+        team /= n
+        theta_mean = 0.0
+        for i in range(n):
+            theta_mean += theta[b, i]
+        theta_mean /= n
+        for i in range(n):
+            psi = eta[b, i, 2]
+            cp = cos_psi[i]
+            sp = sin_psi[i]
+            u, v, r = nu[b, i, 0], nu[b, i, 1], nu[b, i, 2]
+            o = obs[b, i]
+            k = 0
+            o[k] = _clipped(ctrl[b, i, _YE] / scales[0], lim)
+            o[k + 1] = _clipped(ctrl[b, i, _XE] / scales[0], lim)
+            o[k + 2] = _clipped(math.sin(ctrl[b, i, _PSIT]), lim)
+            o[k + 3] = _clipped(math.cos(ctrl[b, i, _PSIT]), lim)
+            htp = psi - ctrl[b, i, _CHID]
+            o[k + 4] = _clipped(math.sin(htp), lim)
+            o[k + 5] = _clipped(math.cos(htp), lim)
+            o[k + 6] = _clipped((u - ctrl[b, i, _UD]) / scales[6], lim)
+            o[k + 7] = _clipped(u / scales[3], lim)
+            o[k + 8] = _clipped(v / scales[4], lim)
+            o[k + 9] = _clipped(r / scales[5], lim)
+            k = 10
+            for m in range(lookahead.shape[0]):
+                kappa = curvature_at(seg_b, nseg_b, theta[b, i] + lookahead[m])
+                o[k] = _clipped(kappa * scales[7], lim)
+                k += 1
+            fx, fy = ctrl[b, i, _FX], ctrl[b, i, _FY]
+            o[k] = _clipped((cp * fx + sp * fy) / scales[0], lim)
+            o[k + 1] = _clipped((-sp * fx + cp * fy) / scales[0], lim)
+            k += 2
+            if observe_coord:
+                o[k] = _clipped((theta[b, 0] - theta[b, i]) / scales[0], lim)
+                o[k + 1] = _clipped((theta_mean - theta[b, i]) / scales[0], lim)
+                o[k + 2] = _clipped(ctrl[b, 0, _TD] / scales[3], lim)
+                k += 3
+                ox, oy = offsets[b, i, 0], offsets[b, i, 1]
+                for m in range(lookahead.shape[0]):
+                    s = theta[b, i] + lookahead[m]
+                    sf = offset_speed_factor(seg_b, nseg_b, s, ox, oy, frame)
+                    o[k] = _clipped(sf - 1.0, lim)
+                    k += 1
+            vx_i = u * cp - v * sp
+            vy_i = u * sp + v * cp
+            for j in range(n):
+                if j == i:
+                    continue
+                dx = eta[b, j, 0] - eta[b, i, 0]
+                dy = eta[b, j, 1] - eta[b, i, 1]
+                cj = cos_psi[j]
+                sj = sin_psi[j]
+                dvx = nu[b, j, 0] * cj - nu[b, j, 1] * sj - vx_i
+                dvy = nu[b, j, 0] * sj + nu[b, j, 1] * cj - vy_i
+                o[k] = _clipped((cp * dx + sp * dy) / scales[1], lim)
+                o[k + 1] = _clipped((-sp * dx + cp * dy) / scales[1], lim)
+                o[k + 2] = _clipped((cp * dvx + sp * dvy) / scales[2], lim)
+                o[k + 3] = _clipped((-sp * dvx + cp * dvy) / scales[2], lim)
+                k += 4
+            o[k] = _clipped(last_action[b, i, 0], lim)
+            o[k + 1] = _clipped(last_action[b, i, 1], lim)
+            k += 2
+            if observe_dist:
+                for j in range(3):
+                    o[k + j] = _clipped(ctrl[b, i, _HU + j] / scales[8 + j], lim)
+                k += 3
+            if residual:
+                o[k] = _clipped(ctrl[b, i, 0] / limits[0], lim)
+                o[k + 1] = _clipped(ctrl[b, i, 1] / limits[1], lim)
+            # Reward terms, in REWARD_TERMS order.
+            t = terms[b, i]
+            formation = _cost(math.hypot(fx, fy), scales[12], scales[14])
+            t[0] = -weights[0] * _cost(ctrl[b, i, _YE], scales[12], scales[14])
+            t[1] = -weights[1] * _cost(ctrl[b, i, _XE], scales[12], scales[14])
+            t[2] = -weights[2] * formation
+            t[3] = -weights[3] * _cost(u - ctrl[b, i, _UD], scales[13], scales[14])
+            e = energy_rate[b, i]
+            t[4] = -weights[4] * (e if e == e else 2.0)
+            da0, da1 = action_change[b, i, 0], action_change[b, i, 1]
+            t[5] = -weights[5] * 0.5 * (da0 * da0 + da1 * da1)
+            t[6] = -weights[6] * team
+            rate = ctrl[b, i, _TD]
+            rate = 0.0 if rate != rate else rate / scales[3]
+            t[7] = weights[7] * min(max(rate, scales[17]), scales[18])
+            t[8] = 0.0 if terminated else weights[8]
+            t[9] = -weights[9] if terminated else 0.0
+            total = 0.0
+            for m in range(n_terms):
+                total += t[m]
+            t[n_terms] = total
 
 
-compute_features = njit(cache=True)(
-    renamed(_compute_features_entry, "compute_features", _body=_features_serial_body)
-)
-# The same on numba's threads over chunks of envs, for the threaded vector env (where the
-# serial features took a seventh of a step); the numbers are the same (tested).
-compute_features_parallel = njit(cache=True)(
-    renamed(_compute_features_entry, "compute_features_parallel", _body=_features_parallel_body)
-)
+# Envs in contiguous chunks, which numba deals out to its threads: enough chunks to balance
+# dozens of threads, few enough that slicing them costs nothing next to their work.
+_THREAD_CHUNKS = 64
+
+
+@njit(cache=True, parallel=True)
+def compute_features_parallel(
+    eta,
+    nu,
+    mu,
+    ctrl,
+    theta,
+    seg,
+    nseg,
+    lookahead,
+    last_action,
+    limits,
+    energy_rate,
+    action_change,
+    scales,
+    weights,
+    corridor,
+    observe_dist,
+    observe_coord,
+    offsets,
+    frame,
+    residual,
+    obs,
+    terms,
+    reason,
+    vessel,
+):  # pragma: no cover - compiled
+    """:func:`compute_features` on numba's threads, over chunks of envs: the same numbers,
+    for the threaded vector env (where the serial features took a seventh of a step).
+
+    Each chunk is a serial call on the chunk's slices: the body stays one compiled function
+    (a parallel compilation of it took 35 s more on a cold cache), and arrays borrowed inside
+    a parallel loop are avoided (numba's parfor pass dropped writes to them; see
+    usv_envs/simulator.py).
+    """
+    n_envs = eta.shape[0]
+    n_chunks = min(n_envs, _THREAD_CHUNKS)
+    for c in prange(n_chunks):
+        lo = c * n_envs // n_chunks
+        hi = (c + 1) * n_envs // n_chunks
+        compute_features(
+            eta[lo:hi],
+            nu[lo:hi],
+            mu[lo:hi],
+            ctrl[lo:hi],
+            theta[lo:hi],
+            seg[lo:hi],
+            nseg[lo:hi],
+            lookahead,
+            last_action[lo:hi],
+            limits,
+            energy_rate[lo:hi],
+            action_change[lo:hi],
+            scales,
+            weights,
+            corridor,
+            observe_dist,
+            observe_coord,
+            offsets[lo:hi],
+            frame,
+            residual,
+            obs[lo:hi],
+            terms[lo:hi],
+            reason[lo:hi],
+            vessel[lo:hi],
+        )
