@@ -179,7 +179,7 @@ def _refill_noise_body(
     n_steps + chunk - 1 rows). The numbers drawn are numpy's ``standard_normal``, bit for
     bit: one call for k chunks draws what k calls of one chunk would.
     """
-    for c in prange(envs.shape[0]):  # envs draw from their own generators: threads may share
+    for c in prange(envs.shape[0]):  # each env its own generator: envs may go to other threads
         b = envs[c]
         pos, end = noise_pos[b], noise_end[b]
         left = end - pos
