@@ -7,6 +7,7 @@ own names (:func:`renamed`), because numba's disk cache is keyed by the qualifie
 
 from __future__ import annotations
 
+import sys
 import types
 from collections.abc import Callable
 from typing import Any
@@ -18,7 +19,10 @@ def renamed(fn: Callable, name: str, **replace_globals: Any) -> Callable:
     parallel) would share it and each load the other's machine code (seen: the threaded
     kernel ran serially, and the serial one crashed, in the second process that used the
     cache)."""
-    code = fn.__code__.replace(co_name=name, co_qualname=name)
+    fields = {"co_name": name}
+    if sys.version_info >= (3, 11):  # code objects carry a qualified name since 3.11
+        fields["co_qualname"] = name
+    code = fn.__code__.replace(**fields)
     namespace = {**fn.__globals__, **replace_globals} if replace_globals else fn.__globals__
     clone = types.FunctionType(code, namespace, name, fn.__defaults__, fn.__closure__)
     clone.__qualname__ = name
