@@ -1,4 +1,4 @@
-"""Metrics of a rollout, in the windows of SPEC Sec. 12 (SI units)."""
+"""Metrics of a rollout, in the windows of docs/model.md#paper-scenario (SI units)."""
 
 from __future__ import annotations
 

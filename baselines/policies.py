@@ -14,7 +14,7 @@ from usv_envs.formation_sim import FormationSim
 
 
 class ReferencePolicy:
-    """The paper's controller (LOS + observer + surge and heading laws), SPEC Sec. 4-8.
+    """The paper's controller (LOS + observer + surge and heading laws), docs/model.md.
 
     Which gains and options it runs with (observer on/off, coordination gain, ...) is part of
     the simulated configuration, so that residual mode and this policy share one evaluation.

@@ -1,4 +1,4 @@
-"""``usv-envs reproduce``: the paper scenario with the reference controller (SPEC Sec. 11-12).
+"""``usv-envs reproduce``: the paper scenario with the reference controller (docs/reproduction.md).
 
 Writes PNG analogues of Figures 2-7 and ``metrics.json`` into ``--out`` and prints a table.
 """
@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--offsets",
         choices=("earth", "path"),
         default="earth",
-        help="frame of the formation offsets (SPEC Sec. 9)",
+        help="frame of the formation offsets (docs/model.md#formation-and-coordination)",
     )
     parser.add_argument(
         "--sync",
@@ -44,19 +44,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--model-error",
         choices=("controller", "plant", "none"),
         default="controller",
-        help="which side carries the 10%% model error (SPEC Sec. 2)",
+        help="which side carries the 10%% model error (docs/model.md#model-uncertainty)",
     )
     parser.add_argument(
         "--calibration",
         choices=("calibrated", "literal_deg", "literal_rad"),
         default="calibrated",
-        help="disturbance calibration (SPEC Sec. 3)",
+        help="disturbance calibration (docs/model.md#sea-disturbance)",
     )
     parser.add_argument(
         "--rd-source",
         choices=("analytic", "prefilter", "numerical"),
         default="analytic",
-        help="how r_d and its derivative are obtained (SPEC Sec. 8)",
+        help="how r_d and its derivative are obtained (docs/model.md#heading-law)",
     )
     parser.add_argument("--heading-law", choices=("corrected", "printed"), default="corrected")
     parser.add_argument("--max-torque", type=float, default=30000.0, help="|tau_r| limit [N m]")

@@ -1,4 +1,4 @@
-"""Physics of the bare plant, independent of any controller (SPEC Sec. 1)."""
+"""Physics of the bare plant, independent of any controller (docs/model.md#vessel-model)."""
 
 import math
 
@@ -21,7 +21,7 @@ def test_steady_surge_is_root_of_damping_balance(tau_u):
 
 
 def test_straight_running_at_8_mps_needs_3_4_kN():
-    # SPEC Sec. 1: straight running at 8 m/s needs tau_u = 3.40 kN.
+    # docs/model.md#vessel-model: straight running at 8 m/s needs tau_u = 3.40 kN.
     assert steady_surge_speed(3396.0) == pytest.approx(8.0, abs=1e-3)
 
 

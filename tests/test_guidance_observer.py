@@ -1,4 +1,4 @@
-"""Guidance on known geometry and the observer's convergence (SPEC Sec. 4-6)."""
+"""Guidance on known geometry and the observer's convergence (docs/model.md)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Path geometry (SPEC Sec. 10)."""
+"""Path geometry (docs/model.md#reference-paths)."""
 
 import math
 

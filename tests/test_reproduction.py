@@ -1,4 +1,5 @@
-"""The reference controller solves the paper scenario near SPEC Sec. 12b (H = dt = 0.05 s)."""
+"""The reference controller solves the paper scenario near the sampled-control
+figures of docs/model.md#sampled-control (H = dt = 0.05 s)."""
 
 import argparse
 import json
@@ -23,7 +24,8 @@ def nominal():
 
 
 def test_nominal_lands_on_the_spec_12b_row(nominal):
-    # SPEC 12b, H = 0.05: SS y_e 0.10-0.11 m (+/- 0.05 abs), kink max 10.4 m (+/- 15 %),
+    # docs/model.md#sampled-control, H = 0.05: SS y_e 0.10-0.11 m (+/- 0.05 abs), kink max
+    # 10.4 m (+/- 15 %),
     # formation 0.1 / 24.0 / 23.8 m (+/- 10 %), NDO ratios 0.04 / 0.15 / 0.09 (+/- 0.05 abs).
     for v, formation in zip(nominal, (None, 24.0, 23.8), strict=True):
         assert 0.05 <= v["cross_track_rms_ss"] <= 0.16, v
@@ -41,7 +43,7 @@ def test_nominal_lands_on_the_spec_12b_row(nominal):
 def test_no_observer_limit_cycle():
     vessels = run(_args("--no-observer"))[1]["vessels"]
     for v in vessels:
-        assert v["cross_track_rms_ss"] == pytest.approx(1.4, abs=0.15)  # SPEC: 1.35-1.48 m
+        assert v["cross_track_rms_ss"] == pytest.approx(1.4, abs=0.15)  # reference: 1.35-1.48 m
         assert v["surge_error_rms_ss"] == pytest.approx(0.069, abs=0.01)  # the 1.1 d11 bias
 
 
@@ -58,13 +60,14 @@ def test_no_disturbance_exact_model_has_no_steady_error():
 
 
 def test_printed_heading_law_fails_as_the_spec_says():
-    # SPEC C10: with the exact model the printed law has no heading control.
+    # docs/model.md#corrections, C10: with the exact model the printed law has no heading control.
     traj, _ = run(_args("--heading-law", "printed", "--model-error", "none", "--horizon", "150"))
     assert np.max(np.abs(traj.c("y_e"))) > 100.0
     corrected, _ = run(_args("--model-error", "none", "--horizon", "150"))
     assert np.max(np.abs(corrected.c("y_e"))) < 150.0  # only the followers' initial 100 m
 
 
+@pytest.mark.slow
 def test_reproduce_cli_writes_metrics_and_figures(tmp_path):
     out = tmp_path / "res"
     proc = subprocess.run(
@@ -116,13 +119,8 @@ def test_reproduce_cli_writes_metrics_and_figures(tmp_path):
         ["--horizon", "0"],
     ],
 )
-def test_reproduce_cli_rejects_bad_flags(argv):
-    proc = subprocess.run(
-        [sys.executable, "-m", "training.cli", "reproduce", *argv, "--no-figures"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+def test_reproduce_cli_rejects_bad_flags(cli, argv):
+    proc = cli("reproduce", *argv, "--no-figures")
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "error" in proc.stderr

@@ -1,4 +1,4 @@
-"""Sea disturbance statistics (SPEC Sec. 3)."""
+"""Sea disturbance statistics (docs/model.md#sea-disturbance)."""
 
 import numpy as np
 import pytest
@@ -65,7 +65,8 @@ def test_channels_and_vessels_are_independent():
 
 
 def test_calibrated_expected_maxima_match_the_paper():
-    # E[max |tau/m|] over 500 s ~ 3.6 sigma + b (SPEC Sec. 3): 0.1, 0.1 m/s^2, 0.5 deg/s^2.
+    # E[max |tau/m|] over 500 s ~ 3.6 sigma + b (docs/model.md#sea-disturbance):
+    # 0.1, 0.1 m/s^2, 0.5 deg/s^2.
     p = sea_params(0.05)
     expected_max = 3.6 * p.stationary_std() + np.asarray(p.bias)
     np.testing.assert_allclose(expected_max, [0.1, 0.1, np.radians(0.5)], rtol=0.05)

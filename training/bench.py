@@ -86,8 +86,8 @@ def bench_floor(reps: int = 7) -> dict[str, float]:
 
     Two parts that every physics step must run, timed alone with the shipped kernels (best of
     ``reps``): drawing the sea's unit normals (12 per vessel and physics step: the exact
-    half-step discretisation of SPEC Sec. 3) and the bare plant's RK4 step with the input
-    held (no sea filter, observer, controller, path or features). The budget is what
+    half-step discretisation of docs/model.md#sea-disturbance) and the bare plant's RK4 step
+    with the input held (no sea filter, observer, controller, path or features). The budget is what
     VECTOR_TARGET leaves on all of this machine's cores in residual mode (default
     decimation).
     """

@@ -1,7 +1,8 @@
 """``usv-envs evaluate``: score a policy on the paper scenario or held-out random scenarios.
 
 Policies: ``reference`` (the paper's controller), ``reference-sync`` (with the coordination
-gain k_s = 0.05 1/s of SPEC Sec. 9), ``no-observer``, ``zero`` (no input), ``random``
+gain k_s = 0.05 1/s, docs/model.md#formation-and-coordination), ``no-observer``, ``zero``
+(no input), ``random``
 (uniform full-mode actions), a saved SB3 run (``PATH`` to a run directory or model.zip) or
 ``pretrained:NAME`` (``training/pretrained/NAME``). Writes ``results.json``, ``results.md``
 and comparison plots (tracks and errors against the reference) into ``--out``.
@@ -34,7 +35,7 @@ PRETRAINED_DIR = FsPath(__file__).parent / "pretrained"
 SCRIPTED = ("reference", "reference-sync", "no-observer", "zero", "random")
 STEADY_START = {"paper": 200.0, "random": 50.0}
 KINK_WINDOW = 400.0  # [m]
-SYNC_GAIN = 0.05  # [1/s], SPEC Sec. 9
+SYNC_GAIN = 0.05  # [1/s], docs/model.md#formation-and-coordination
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,7 +1,13 @@
 """usv_envs: formation control of underactuated surface vessels as PettingZoo/Gymnasium envs."""
 
 from usv_envs import formation_v0
-from usv_envs.envs import EnvConfig, FormationParallelEnv, USVFormationEnv, USVPathFollowingEnv
+from usv_envs.envs import (
+    ConfigError,
+    EnvConfig,
+    FormationParallelEnv,
+    USVFormationEnv,
+    USVPathFollowingEnv,
+)
 from usv_envs.envs.vector import FormationVectorEnv
 from usv_envs.formation_sim import FormationSim, SimConfig, default_offsets
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
@@ -15,6 +21,7 @@ register_envs()
 
 __all__ = [
     "ENV_IDS",
+    "ConfigError",
     "ControllerParams",
     "EnvConfig",
     "FormationParallelEnv",

@@ -1,5 +1,5 @@
 """The paper's reference controller for one vessel: LOS guidance, disturbance observer,
-surge law (eq. 23) and the corrected heading law (eq. 18, C10), SPEC Sec. 4-8.
+surge law (eq. 23) and the corrected heading law (eq. 18, C10), docs/model.md.
 
 :func:`reference_control` is compiled and inlined into the closed-loop kernel; it is the only
 implementation of the laws, used by the reproduction, by residual mode and by the baseline
@@ -127,7 +127,7 @@ def reference_control(
     # Surge law, eq. (23) with u_d_dot = 0.
     tau_u = _clip(m.m11 * (-g.k_u * (u - u_d)) - m.m22 * v * r + d1 * u - h0, g.max_thrust)
 
-    # beta_dot from the nominal model's accelerations (SPEC Sec. 8 A).
+    # beta_dot from the nominal model's accelerations (docs/model.md#heading-law).
     applied_u = _clip(tau_u + surge_offset, g.max_thrust)
     du = (m.m22 * v * r - d1 * u + applied_u + h0) / m.m11
     dv = (-m.m11 * u * r - d2 * v + h1) / m.m22

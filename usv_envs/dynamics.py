@@ -1,4 +1,4 @@
-"""3-DOF vessel kinematics and kinetics (SPEC Sec. 1, eq. 1-2), and a plant-only RK4.
+"""3-DOF vessel kinematics and kinetics (docs/model.md#vessel-model), and a plant-only RK4.
 
 The scalar functions are compiled with numba and inlined into the batched closed-loop kernel
 (:mod:`usv_envs.simulator`); :func:`plant_rk4` integrates the bare plant on arrays with any

@@ -69,7 +69,8 @@ class SimConfig:
 
     Attributes:
         n_vessels: vessels per env; vessel 0 is the formation leader.
-        dt: physics step [s]; the reference controller is sampled every step (SPEC 12b).
+        dt: physics step [s]; the reference controller is sampled every step
+            (docs/model.md#sampled-control).
         path: the base path the virtual structure follows.
         offsets: formation offsets L_i [m], one (x, y) (earth) or (along, left) (path) each.
         plant: true vessel parameters.

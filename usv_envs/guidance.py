@@ -1,4 +1,5 @@
-"""Serret-Frenet path errors, the path-parameter law and LOS guidance (SPEC Sec. 4-5, 8).
+"""Serret-Frenet path errors, the path-parameter law and LOS guidance (docs/model.md#path-errors,
+#los-guidance, #heading-law).
 
 Compiled scalar functions; the closed-loop kernel inlines them.
 """
@@ -61,7 +62,7 @@ def los_heading(chi_d: float, y_e: float, beta: float, delta: float) -> float:
 def analytic_rd(
     chi_d_dot: float, y_e: float, y_e_dot: float, beta_dot: float, delta: float
 ) -> float:
-    """r_d = d/dt psi_d, analytic (SPEC Sec. 8, option A) [rad/s].
+    """r_d = d/dt psi_d, analytic (docs/model.md#heading-law, analytic) [rad/s].
 
     chi_d_dot - Delta y_e_dot / (Delta^2 + y_e^2) - beta_dot; impulses at kinks are dropped.
     """

@@ -1,9 +1,10 @@
-"""Nonlinear disturbance observer (SPEC Sec. 6, eq. 8-9) on the controller's nominal model.
+"""Nonlinear disturbance observer (docs/model.md#observer) on the controller's nominal model.
 
 tau_hat = mu + K_e M_hat nu,
 mu_dot  = K_e (C_hat nu + D_hat nu - tau - K_e M_hat nu) - K_e mu,
 so that tau_hat_dot = K_e (tau_lump - tau_hat) with the lumped disturbance
-tau_lump = M_hat nu_dot + C_hat nu + D_hat nu - tau (SPEC Sec. 2). Units: N, N, N m.
+tau_lump = M_hat nu_dot + C_hat nu + D_hat nu - tau (docs/model.md#model-uncertainty).
+Units: N, N, N m.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 They are ``typing.NamedTuple`` classes: immutable like a frozen dataclass, and the compiled
 (numba) kernels take them directly as arguments, so there is one definition of every number.
-SI units throughout (SPEC Sec. 1, 11).
+SI units throughout (docs/model.md#vessel-model, #paper-scenario).
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ MODEL_ERROR_SIDES = ("controller", "plant", "none")
 
 
 class VesselParams(NamedTuple):
-    """3-DOF surge/sway/yaw model M nu_dot + C(nu) nu + D(nu) nu = tau + tau_e (SPEC Sec. 1).
+    """3-DOF surge/sway/yaw model M nu_dot + C(nu) nu + D(nu) nu = tau + tau_e
+    (docs/model.md#vessel-model).
 
     Defaults are Table 1 of the paper (the true plant).
     """
@@ -49,7 +50,7 @@ class VesselParams(NamedTuple):
 
 
 class ControllerParams(NamedTuple):
-    """Gains and options of the reference controller (Table 2, SPEC Sec. 5-9, 11).
+    """Gains and options of the reference controller (docs/model.md#paper-scenario).
 
     Option fields hold integer codes; build instances with :func:`controller_params` to use
     the string names.
@@ -126,7 +127,7 @@ def controller_params(
 def model_pair(
     side: str = "controller", mass_factor: float = 0.9, damping_factor: float = 1.1
 ) -> tuple[VesselParams, VesselParams]:
-    """(plant, controller model) for a model-error reading of SPEC Sec. 2.
+    """(plant, controller model) for a model-error reading (docs/model.md#model-uncertainty).
 
     ``controller`` (default): the plant is Table 1, the controller and observer use
     ``mass_factor`` M and ``damping_factor`` D. ``plant``: the opposite. ``none``: both exact.

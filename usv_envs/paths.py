@@ -1,4 +1,4 @@
-"""Arc-length parametrised piecewise paths of lines and circular arcs (SPEC Sec. 4, 10).
+"""Arc-length parametrised piecewise paths of lines and circular arcs (docs/model.md#path-errors).
 
 A path is a table of segments, one row each: ``[s0, length, x0, y0, chi0, kappa]`` (start arc
 length [m], length [m], start point [m], start tangent heading [rad], signed curvature [1/m],
@@ -6,7 +6,8 @@ length [m], length [m], start point [m], start tangent heading [rad], signed cur
 a kink. Before its start and after its end the path continues along its first and last
 segment, so a path parameter that runs past the end stays well defined.
 
-Vessel i follows its own copy of the path shifted by a formation offset L_i (SPEC Sec. 9):
+Vessel i follows its own copy of the path shifted by a formation offset L_i
+(docs/model.md#formation-and-coordination):
 ``earth`` frame: p(s) + L_i; ``path`` frame: p(s) + R(chi(s)) L_i with L_i = (along, left).
 """
 
@@ -358,7 +359,8 @@ def _frame_code(frame: str) -> int:
 
 
 def paper_path(tail: float = 3500.0) -> Path:
-    """Reconstruction A of eq. (30) (SPEC Sec. 10): line, S of two R = 200 m arcs, 30 deg kink.
+    """The paper's path as rebuilt in docs/model.md#reference-paths: a line, an S of two
+    R = 200 m arcs, a 30 deg kink.
 
     Starts at (-1000, 200) heading east; the kink is at (-300, 600), s = 300 + 200 pi m.
     ``tail`` is the nominal length of the final 30 deg leg [m].
@@ -369,7 +371,8 @@ def paper_path(tail: float = 3500.0) -> Path:
 
 
 def uturn_path(tail: float = 3500.0) -> Path:
-    """Reconstruction B (SPEC Sec. 10): 700 m east, CCW semicircle R = 200 m, -30 deg kink."""
+    """The second reading of the paper's path (docs/model.md#reference-paths): 700 m east, a
+    CCW semicircle of R = 200 m, a -30 deg kink."""
     pieces = [(700.0, 0.0), (200.0 * math.pi, 1 / 200), (tail, 0.0, math.radians(-30))]
     return Path.from_pieces((-1000.0, 200.0), 0.0, pieces, name="uturn")
 

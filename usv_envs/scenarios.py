@@ -1,4 +1,5 @@
-"""The paper scenario (SPEC Sec. 11) and a configuration builder with the spec's options."""
+"""The paper scenario (docs/model.md#paper-scenario) and a configuration builder with its
+options."""
 
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ def build_config(
     max_torque: float = 30000.0,
     **gains: float,
 ) -> SimConfig:
-    """A :class:`SimConfig` from the options of SPEC Sec. 2-9 (defaults: the paper scenario).
+    """A :class:`SimConfig` from the options of docs/model.md (defaults: the paper scenario).
 
     Args:
         n_vessels: vessels; ``offsets`` defaults to the paper's for 3 and to
@@ -46,12 +47,12 @@ def build_config(
         path: ``paper`` | ``uturn`` | ``line`` | waypoints | a :class:`Path`.
         offset_frame: ``earth`` (default, as printed) | ``path``.
         disturbance: False switches the sea off (``calm``).
-        calibration: ``calibrated`` | ``literal_deg`` | ``literal_rad`` (SPEC Sec. 3).
+        calibration: ``calibrated`` | ``literal_deg`` | ``literal_rad`` (#sea-disturbance).
         sea_scale: amplitude factor on the disturbance.
-        model_error_side: ``controller`` | ``plant`` | ``none`` (SPEC Sec. 2).
+        model_error_side: ``controller`` | ``plant`` | ``none`` (#model-uncertainty).
         observer: use the disturbance observer in the laws.
-        heading_law: ``corrected`` | ``printed`` (SPEC C10).
-        rd_source: ``analytic`` | ``prefilter`` | ``numerical`` (SPEC Sec. 8).
+        heading_law: ``corrected`` | ``printed`` (#corrections, C10).
+        rd_source: ``analytic`` | ``prefilter`` | ``numerical`` (#heading-law).
         sync_gain: coordination gain k_s [1/s] (0 = paper; 0.05 recommended).
         max_thrust, max_torque: actuator limits [N, N m].
         **gains: overrides of :class:`ControllerParams` gains (k_u, lam, k_tr, delta, ...).

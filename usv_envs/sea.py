@@ -1,4 +1,5 @@
-"""Stochastic sea disturbance: the paper's wave filter, simulated exactly (SPEC Sec. 3).
+"""Stochastic sea disturbance: the paper's wave filter, simulated exactly
+(docs/model.md#sea-disturbance).
 
 Each vessel and channel j (surge, sway, yaw) has an independent second-order wave filter
 
@@ -25,7 +26,8 @@ from usv_envs.rng_handle import generator_at
 CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
 
 _DEG = math.pi / 180.0
-# Literal reading of eq. (27-28) in acceleration units (SPEC C2): PSD q and bias b per channel.
+# Literal reading of eq. (27-28) in acceleration units (docs/model.md#corrections, C2): PSD q
+# and bias b per channel.
 _Q_LITERAL_DEG = (0.01, 0.005, 0.1 * _DEG**2)  # [(m/s^2)^2 s, (m/s^2)^2 s, (rad/s^2)^2 s]
 _B_LITERAL_DEG = (0.01, 0.005, 0.1 * _DEG)  # [m/s^2, m/s^2, rad/s^2]
 _Q_LITERAL_RAD = (0.01, 0.005, 0.1)
@@ -97,8 +99,9 @@ def sea_params(
 
     Args:
         dt: physics step; the filter is sampled every dt/2.
-        calibration: ``calibrated`` (default, SPEC Sec. 3), ``literal_deg`` (printed numbers,
-            yaw read in deg), ``literal_rad`` (printed numbers, yaw in rad: a stress test).
+        calibration: ``calibrated`` (default, docs/model.md#sea-disturbance), ``literal_deg``
+            (printed numbers, yaw read in deg), ``literal_rad`` (printed numbers, yaw in rad: a
+            stress test).
         scale: amplitude factor on wave and bias parts; 0 switches the sea off.
         zeta, w0, k_w: wave-filter damping [-], peak frequency [rad/s] and gain [-].
     """

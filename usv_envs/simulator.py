@@ -1,7 +1,7 @@
 """The batched closed-loop simulation core (arrays of shape (envs, vessels, ...)).
 
 One compiled kernel serves the single-vessel env, the PettingZoo env, the vector env and the
-paper reproduction. Per physics step dt (SPEC Sec. 12b, H = dt):
+paper reproduction. Per physics step dt (docs/model.md#sampled-control):
 
 1. the applied input is ``clip(use_reference * tau_ref + tau_offset)``, where tau_ref is the
    reference controller evaluated at the step start (cached from the previous step) and
@@ -18,8 +18,8 @@ once per call (for its last physics step); the result does not depend on how man
 steps one call takes (tested).
 
 Vessel 0 is the formation leader: formation errors are measured against its virtual structure
-point P_d(theta_0) + L_i, and the coordination gain k_s (SPEC Sec. 9) couples the followers'
-surge set points to theta_0.
+point P_d(theta_0) + L_i, and the coordination gain k_s
+(docs/model.md#formation-and-coordination) couples the followers' surge set points to theta_0.
 """
 
 from __future__ import annotations

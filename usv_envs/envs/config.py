@@ -22,6 +22,12 @@ ACTION_MODES = ("full", "residual")
 RENDER_MODES = ("human", "rgb_array")
 
 
+def _arg(default: Any, doc: str) -> Any:
+    """A constructor argument: its default and its one-line meaning (docs/environment.md's
+    arguments table is generated from these)."""
+    return dataclasses.field(default=default, metadata={"doc": doc})
+
+
 class ConfigError(ValueError, TypeError):
     """A bad constructor argument: an unknown key (TypeError) or a bad value (ValueError)."""
 
@@ -33,53 +39,65 @@ class EnvConfig:
     See the env docstring (``usv_envs.envs.formation.FormationParallelEnv``) for meanings.
     """
 
-    n_vessels: int = 3
-    scenario: str = "paper"
-    path: Any = "paper"  # name | waypoints | Path; the paper scenario's path
-    formation: Any = None  # offsets [(x, y), ...] [m]; None = default for n and scenario
-    offset_frame: str | None = None  # earth | path; None = earth (paper), path (random)
-    sea_state: str = "paper"
-    sea_scale: float = 1.0
-    model_error: str = "controller"
-    mass_factor: float = 0.9
-    damping_factor: float = 1.1
-    observer: bool = True
-    sync_gain: float = 0.0  # reference controller's coordination gain k_s [1/s]
-    rd_source: str = "analytic"
-    action_mode: str = "residual"
-    residual_scale: float | tuple[float, float] = 0.2  # one value, or (thrust, torque)
-    max_thrust: float = 7000.0  # [N]
-    max_torque: float = 30000.0  # [N m]
-    dt: float = 0.05  # physics step [s]
-    decimation: int | None = None  # physics steps per env step; None = 5 residual, 2 full
-    max_cycles: int | None = None  # env steps; None = episode_time / (dt decimation)
-    episode_time: float | None = None  # [s]; None = 500 (paper), 250 (random)
-    corridor: float | None = 250.0  # termination distance from the path [m]; None = off
-    w_cross_track: float = 1.0
-    w_along_track: float = 0.2
-    w_formation: float = 1.0
-    w_speed: float = 0.2
-    w_effort: float = 0.05
-    w_action_rate: float = 0.0
-    w_team: float = 0.0
-    w_progress: float = 0.0  # reward for the path-parameter rate / 8 m/s
-    w_alive: float = 0.0  # bonus per step survived (full mode from scratch needs it)
-    termination_penalty: float = 50.0
-    observe_disturbance_estimate: bool = False
-    observe_coordination: bool = False  # path-parameter lags, leader rate, speed factors
-    error_obs_scale: float = 50.0  # [m] divides path/formation errors and lags in observations
-    lookahead: tuple[float, ...] = (0.0, 25.0, 50.0, 100.0, 200.0)  # curvature preview [m]
-    random_legs: tuple[int, int] = (3, 5)
-    random_leg_length: tuple[float, float] = (300.0, 700.0)  # [m]
-    random_turn: tuple[float, float] = (20.0, 110.0)  # corner turn angle [deg]
-    random_radius: tuple[float, float] = (150.0, 400.0)  # corner radius [m]
-    random_position_spread: float = 30.0  # initial position scatter [m]
-    random_heading_spread: float = 30.0  # initial heading scatter [deg]
-    random_speed: tuple[float, float] = (6.0, 10.0)  # initial surge speed [m/s]
-    render_mode: str | None = None
-    diagnostics: bool = True  # per-step info diagnostics; False: termination entries only
-    num_threads: int = 1  # numba threads over sub-envs (vector env); keep 1 beside torch
-    backend: str = "numba"  # observation/reward computation: numba (fast) | numpy (reference)
+    n_vessels: int = _arg(3, "number of vessels; `usv_0` leads")
+    scenario: str = _arg(
+        "paper", "`paper` (fixed start and path) or `random` (drawn at each reset)"
+    )
+    path: Any = _arg(
+        "paper", "`paper`, `uturn`, `line`, waypoints `[(x, y), ...]` or a `Path` (paper scenario)"
+    )
+    formation: Any = _arg(None, "offsets `[(x, y), ...]` [m], one per vessel; None: line abreast")
+    offset_frame: str | None = _arg(None, "`earth` or `path`; None: earth (paper), path (random)")
+    sea_state: str = _arg("paper", "`calm`, `paper`, `paper_literal` or `paper_literal_rad`")
+    sea_scale: float = _arg(1.0, "amplitude factor on the whole sea disturbance")
+    model_error: str = _arg(
+        "controller", "which side carries the model error: `controller`, `plant`, `none`"
+    )
+    mass_factor: float = _arg(0.9, "mass factor of the erroneous model")
+    damping_factor: float = _arg(1.1, "damping factor of the erroneous model")
+    observer: bool = _arg(True, "the reference controller uses the disturbance observer")
+    sync_gain: float = _arg(0.0, "reference controller's coordination gain k_s [1/s]")
+    rd_source: str = _arg("analytic", "desired yaw rate: `analytic`, `prefilter` or `numerical`")
+    action_mode: str = _arg("residual", "`residual` (added to the reference) or `full`")
+    residual_scale: float | tuple[float, float] = _arg(
+        0.2, "residual range as a fraction of the limits; one value or (thrust, torque)"
+    )
+    max_thrust: float = _arg(7000.0, "actuator limit abs(tau_u) [N]")
+    max_torque: float = _arg(30000.0, "actuator limit abs(tau_r) [N m]")
+    dt: float = _arg(0.05, "physics step [s]")
+    decimation: int | None = _arg(None, "physics steps per env step; None: 5 (residual), 2 (full)")
+    max_cycles: int | None = _arg(None, "env steps per episode; None: episode_time / agent period")
+    episode_time: float | None = _arg(None, "episode length [s]; None: 500 (paper), 250 (random)")
+    corridor: float | None = _arg(250.0, "termination distance from the path [m]; None: off")
+    w_cross_track: float = _arg(1.0, "weight of the cross-track reward term")
+    w_along_track: float = _arg(0.2, "weight of the along-track reward term")
+    w_formation: float = _arg(1.0, "weight of the formation reward term")
+    w_speed: float = _arg(0.2, "weight of the surge-speed reward term")
+    w_effort: float = _arg(0.05, "weight of the control-effort reward term")
+    w_action_rate: float = _arg(0.0, "weight of the action-change reward term")
+    w_team: float = _arg(0.0, "weight of the shared team formation term")
+    w_progress: float = _arg(0.0, "weight of the path-progress bonus (path rate / 8 m/s)")
+    w_alive: float = _arg(0.0, "bonus per step survived")
+    termination_penalty: float = _arg(50.0, "penalty on the step that terminates the episode")
+    observe_disturbance_estimate: bool = _arg(False, "observations include the observer estimate")
+    observe_coordination: bool = _arg(
+        False, "observations include path lags, the leader's path rate and speed factors"
+    )
+    error_obs_scale: float = _arg(50.0, "divides path and formation errors in observations [m]")
+    lookahead: tuple[float, ...] = _arg(
+        (0.0, 25.0, 50.0, 100.0, 200.0), "distances of the curvature preview [m]"
+    )
+    random_legs: tuple[int, int] = _arg((3, 5), "random paths: number of legs (low, high)")
+    random_leg_length: tuple[float, float] = _arg((300.0, 700.0), "random paths: leg length [m]")
+    random_turn: tuple[float, float] = _arg((20.0, 110.0), "random paths: corner turn [deg]")
+    random_radius: tuple[float, float] = _arg((150.0, 400.0), "random paths: corner radius [m]")
+    random_position_spread: float = _arg(30.0, "random starts: position scatter [m]")
+    random_heading_spread: float = _arg(30.0, "random starts: heading scatter [deg]")
+    random_speed: tuple[float, float] = _arg((6.0, 10.0), "random starts: surge speed [m/s]")
+    render_mode: str | None = _arg(None, "`rgb_array`, `human` or None")
+    diagnostics: bool = _arg(True, "per-step info diagnostics; False: termination entries only")
+    num_threads: int = _arg(1, "numba threads over sub-envs (vector env); keep 1 beside torch")
+    backend: str = _arg("numba", "observations and rewards: `numba` or the `numpy` reference")
 
     # ------------------------------------------------------------------ derived
     @property
@@ -122,6 +140,14 @@ class EnvConfig:
     @classmethod
     def keys(cls) -> list[str]:
         return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def arguments_table(cls) -> str:
+        """The Markdown table of every argument, its default and meaning."""
+        rows = ["| argument | default | meaning |", "|---|---|---|"]
+        for f in dataclasses.fields(cls):
+            rows.append(f"| `{f.name}` | `{f.default!r}` | {f.metadata['doc']} |")
+        return "\n".join(rows) + "\n"
 
     @classmethod
     def from_kwargs(

@@ -35,7 +35,7 @@ class FormationParallelEnv(ParallelEnv):
     error. Vessel ``usv_0`` is the leader; every other vessel follows its own offset copy of the
     path and is scored against the leader's virtual-structure point P_d(theta_0) + L_i. Inside
     the env the paper's controller (LOS guidance, disturbance observer, surge law, corrected
-    heading law: SPEC Sec. 4-8) runs at every physics step; it is the reference policy.
+    heading law: docs/model.md) runs at every physics step; it is the reference policy.
 
     ## Action Space
 
@@ -49,10 +49,10 @@ class FormationParallelEnv(ParallelEnv):
     The applied input is then saturated at (max_thrust, max_torque). An env step lasts
     ``decimation`` physics steps of ``dt``: default 5 x 0.05 s in residual mode (the reference
     keeps running at 20 Hz underneath) and 2 x 0.05 s in full mode, because the agent's period
-    is the control period there and SPEC Sec. 12b shows the heading loop losing damping when
-    the input is held for 0.2 s or more. Actions outside [-1, 1] are clipped; NaN/inf or
-    wrongly shaped actions, and missing or unknown agents, raise ``ValueError`` and change
-    nothing.
+    is the control period there and docs/model.md#sampled-control shows the heading loop
+    losing damping when the input is held for 0.2 s or more. Actions outside [-1, 1] are
+    clipped; NaN/inf or wrongly shaped actions, and missing or unknown agents, raise
+    ``ValueError`` and change nothing.
 
     ## Observation Space
 
@@ -105,8 +105,9 @@ class FormationParallelEnv(ParallelEnv):
     ## Starting State
 
     ``scenario="paper"``: every vessel at the start of ``path`` with its heading and 10 m/s
-    (for the paper path (-1000, 200) m, heading east; SPEC Sec. 11), path parameters at their
-    projections, observers at tau_hat = 0; the sea starts from its stationary distribution.
+    (for the paper path (-1000, 200) m, heading east; docs/model.md#paper-scenario), path
+    parameters at their projections, observers at tau_hat = 0; the sea starts from its
+    stationary distribution.
     ``scenario="random"``: each reset draws from the env's RNG a waypoint path (legs, corner
     turns to either side and radii in the ``random_*`` ranges), each vessel near its own
     structure point (position, heading and surge scatter) and a sea realisation.

@@ -105,7 +105,8 @@ def initial_state(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(eta0, nu0), each (N, 3).
 
-    Paper: every vessel at the path start with its heading and 10 m/s (SPEC Sec. 11).
+    Paper: every vessel at the path start with its heading and 10 m/s
+    (docs/model.md#paper-scenario).
     Random: each vessel near its own structure point at s = 0, scattered in position,
     heading and surge speed.
     """
