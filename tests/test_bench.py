@@ -54,6 +54,7 @@ def test_bench_table_lists_every_measurement():
     assert "| budget at 10 M vessel-steps/s, per vessel and physics step | 40.0 ns |" in table
 
 
+@pytest.mark.slow
 def test_ppo_share_runs_the_shipped_residual_config():
     result = bench.bench_ppo_share(100)  # one rollout and one update
     assert result is not None

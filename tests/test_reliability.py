@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from baselines.soak import soak
 from usv_envs import FormationVectorEnv, formation_v0
@@ -25,6 +26,7 @@ print(h.hexdigest())
 """
 
 
+@pytest.mark.slow
 def test_10000_step_rollout_hashes_the_same_in_two_fresh_processes():
     digests = [
         subprocess.run(
@@ -59,6 +61,7 @@ def test_short_soak_on_rough_seas_with_random_actions():
     assert sum(result["terminations"].values()) > 0  # random torque does spin vessels out
 
 
+@pytest.mark.slow
 def test_gymnasium_envs_run_in_sb3_subprocesses():
     import gymnasium
     from stable_baselines3.common.vec_env import SubprocVecEnv
@@ -106,6 +109,7 @@ print(hashlib.sha256(obs.tobytes()).hexdigest())
 """
 
 
+@pytest.mark.slow
 def test_serial_and_threaded_kernels_share_a_cold_cache_across_processes(tmp_path):
     """Each process after the first loads the kernels from numba's disk cache. The serial and
     parallel kernels once shared one cache file: the threaded kernel compiled first failed on

@@ -1,7 +1,5 @@
 """Training and evaluation CLI, the SB3 bridge, SuperSuit, and model round trips."""
 
-import subprocess
-import sys
 import warnings
 
 import numpy as np
@@ -16,26 +14,18 @@ SMALL = {
 }
 
 
-def _cli(*argv, timeout=300):
-    return subprocess.run(
-        [sys.executable, "-m", "training.cli", *argv],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-
-
 def _small_config(tmp_path, algo):
     path = tmp_path / f"{algo}.yaml"
     path.write_text("".join(f"{mode}:\n" + SMALL[algo] for mode in ("residual", "full")))
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 @pytest.mark.parametrize("mode", ["residual", "full"])
-def test_cli_smoke_trains(tmp_path, algo, mode):
+def test_cli_smoke_trains(tmp_path, cli, algo, mode):
     out = tmp_path / "run"
-    proc = _cli(
+    proc = cli(
         "train",
         "--algo",
         algo,
@@ -59,7 +49,7 @@ def test_cli_smoke_trains(tmp_path, algo, mode):
     assert (out / "tb").is_dir()
     if algo == "ppo" and mode == "residual":
         # --resume continues the step count; --learning-rate fine-tunes at another rate
-        proc = _cli(
+        proc = cli(
             "train",
             "--resume",
             str(out),
@@ -82,7 +72,7 @@ def test_cli_smoke_trains(tmp_path, algo, mode):
         model = PPO.load(out / "model.zip", device="cpu")
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(2e-5)
         # evaluate runs on the saved run
-        proc = _cli(
+        proc = cli(
             "evaluate",
             "--policy",
             str(out),
@@ -99,7 +89,7 @@ def test_cli_smoke_trains(tmp_path, algo, mode):
         (out / "config.yaml").write_text(
             cfg.replace("max_cycles: 40", "max_cycles: 40\n  n_vessels: 1")
         )
-        proc = _cli(
+        proc = cli(
             "evaluate",
             "--policy",
             str(out),
@@ -126,8 +116,8 @@ def test_cli_smoke_trains(tmp_path, algo, mode):
         (["train", "--learning-rate", "-1"], "--learning-rate must be positive"),
     ],
 )
-def test_bad_cli_input_is_a_clear_error(argv, message):
-    proc = _cli(*argv, timeout=120)
+def test_bad_cli_input_is_a_clear_error(cli, argv, message):
+    proc = cli(*argv)
     assert proc.returncode != 0
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr
@@ -148,10 +138,10 @@ def test_bad_cli_input_is_a_clear_error(argv, message):
         ("residual: {env: {}, hyperparams: {clip_range: fast}}\n", "'lin_<positive number>'"),
     ],
 )
-def test_bad_yaml_config_is_a_clear_error(tmp_path, text, message):
+def test_bad_yaml_config_is_a_clear_error(tmp_path, cli, text, message):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
-    proc = _cli(
+    proc = cli(
         "train",
         "--config",
         str(path),
@@ -159,7 +149,6 @@ def test_bad_yaml_config_is_a_clear_error(tmp_path, text, message):
         "10",
         "--out",
         str(tmp_path / "r"),
-        timeout=120,
     )
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr
@@ -255,11 +244,12 @@ def test_save_load_round_trip_gives_identical_deterministic_actions(tmp_path):
     np.testing.assert_array_equal(a1, a2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["ppo_residual", "ppo_full"])
-def test_evaluate_runs_on_the_pretrained_checkpoints(tmp_path, name):
+def test_evaluate_runs_on_the_pretrained_checkpoints(tmp_path, cli, name):
     import json
 
-    proc = _cli(
+    proc = cli(
         "evaluate",
         "--policy",
         f"pretrained:{name}",
