@@ -1,3 +1,4 @@
+import importlib.util
 import os
 import subprocess
 
@@ -24,3 +25,17 @@ def cli(capsys):
         return subprocess.CompletedProcess(["usv-envs", *argv], code, out, err)
 
     return run
+
+
+TRAIN_EXTRA = ("torch", "stable_baselines3", "yaml")  # what `pip install -e ".[train]"` brings
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``train`` need the train extra; without it they are skipped, naming it."""
+    missing = [name for name in TRAIN_EXTRA if importlib.util.find_spec(name) is None]
+    if not missing:
+        return
+    skip = pytest.mark.skip(reason=f"needs the train extra (missing: {', '.join(missing)})")
+    for item in items:
+        if "train" in item.keywords:
+            item.add_marker(skip)

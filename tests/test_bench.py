@@ -17,7 +17,7 @@ def test_bench_functions_run_and_report_positive_rates():
     assert mpe is None or mpe > 0
     floor = bench.bench_floor(reps=1)
     assert floor["sea_normals"] > 0 and floor["plant_rk4"] > 0
-    # 10 M vessel-steps/s of 5 physics steps each, on this machine's cores
+    # 10 M vessel-steps/s of 5 physics steps each, on the host's cores
     assert floor["budget_for_target"] == pytest.approx(20.0 * (os.cpu_count() or 1))
 
 
@@ -54,6 +54,7 @@ def test_bench_table_lists_every_measurement():
     assert "| budget at 10 M vessel-steps/s, per vessel and physics step | 40.0 ns |" in table
 
 
+@pytest.mark.train
 @pytest.mark.slow
 def test_ppo_share_runs_the_shipped_residual_config():
     result = bench.bench_ppo_share(100)  # one rollout and one update

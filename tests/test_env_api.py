@@ -81,6 +81,7 @@ def test_gymnasium_check_env(env_id, mode, scenario):
     ],
 )
 @pytest.mark.parametrize("mode", ["full", "residual"])
+@pytest.mark.train
 def test_sb3_check_env(env_id, n, mode):
     from stable_baselines3.common.env_checker import check_env
 

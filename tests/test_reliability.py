@@ -61,6 +61,7 @@ def test_short_soak_on_rough_seas_with_random_actions():
     assert sum(result["terminations"].values()) > 0  # random torque does spin vessels out
 
 
+@pytest.mark.train
 @pytest.mark.slow
 def test_gymnasium_envs_run_in_sb3_subprocesses():
     import gymnasium

@@ -5,6 +5,8 @@ import warnings
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.train
+
 COMMON = (
     "  n_envs: 1\n  env: {scenario: random, max_cycles: 40}\n  policy_kwargs: {net_arch: [16]}\n"
 )
