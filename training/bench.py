@@ -1,13 +1,13 @@
 """``usv-envs bench``: throughput of the envs, with same-run comparisons.
 
-Every figure is measured in this run on this machine with pre-drawn actions (sampling a
+Every figure is measured in this run, on the host it runs on, with pre-drawn actions (sampling a
 Gymnasium Box costs about 18 us, more than the env step we measure). Rates:
 
 * ParallelEnv: env steps/s of one 3-vessel ``formation_v0.parallel_env`` (full, residual).
 * FormationVectorEnv: vessel-steps/s (env steps x vessels; controller, observation, reward
   and auto-reset included) at several num_envs and n_vessels; and two lower bounds per
   vessel and physics step (the sea's normals, the bare plant's RK4) beside the budget the
-  10 M vessel-steps/s target leaves.
+  budget of 10 M vessel-steps/s leaves.
 * MPE2 ``simple_spread_v3`` (parallel API) and Gymnasium ``Pendulum-v1``, when installed.
 * The env's share of wall time in SB3 PPO training with the shipped residual config.
 """
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _rate(step, n_calls: int, blocks: int = 12) -> float:
     """Calls per second of ``step(k)``: the best of ``blocks`` blocks of ``n_calls / 4``
-    calls each. This machine's speed swings by tens of percent within seconds; the fastest
+    calls each. A shared host's speed can swing by tens of percent within seconds; the fastest
     of many short blocks is the rate least disturbed by other load."""
     per_block = max(1, n_calls // 4)
     best = 0.0
@@ -77,19 +77,18 @@ def bench_vector(num_envs: int, n_vessels: int, n_vessel_steps: int, num_threads
     return _rate(lambda k: venv.step(actions[k & 7]), calls) * num_envs * n_vessels
 
 
-VECTOR_TARGET = 10_000_000  # vessel-steps/s, the performance issue's vector-env target
+VECTOR_TARGET = 10_000_000  # vessel-steps/s: the rate the floor rows are compared against
 
 
 def bench_floor(reps: int = 7) -> dict[str, float]:
     """Lower bounds on the vector env's cost per vessel and physics step [ns], and the budget
-    the vector target leaves.
+    VECTOR_TARGET leaves.
 
     Two parts that every physics step must run, timed alone with the shipped kernels (best of
     ``reps``): drawing the sea's unit normals (12 per vessel and physics step: the exact
     half-step discretisation of docs/model.md#sea-disturbance) and the bare plant's RK4 step
-    with the input held (no sea filter, observer, controller, path or features). The budget is what
-    VECTOR_TARGET leaves on all of this machine's cores in residual mode (default
-    decimation).
+    with the input held (no sea filter, observer, controller, path or features). The budget is
+    what VECTOR_TARGET leaves on all of the host's cores in residual mode (default decimation).
     """
     from usv_envs.dynamics import plant_rk4
     from usv_envs.envs.config import EnvConfig
@@ -123,7 +122,7 @@ def bench_floor(reps: int = 7) -> dict[str, float]:
 
 
 def mpe_simple_spread() -> tuple[str, Any] | None:
-    """(name, module) of MPE2's simple_spread: v3 as the issue names it, or v4 (mpe2 >= 1.2
+    """(name, module) of MPE2's simple_spread: v3, or v4 (mpe2 >= 1.2
     renamed it); None without mpe2."""
     import importlib
 

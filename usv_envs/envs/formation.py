@@ -133,20 +133,10 @@ class FormationParallelEnv(ParallelEnv):
 
     ## Arguments
 
-    Flat keyword arguments, validated at construction (an unknown key raises an error that
-    lists the valid ones): ``n_vessels`` (3), ``scenario`` (paper | random), ``path`` (paper |
-    uturn | line | waypoints | Path), ``formation`` (offsets or None), ``offset_frame`` (earth |
-    path; default earth for paper, path for random), ``sea_state`` (calm | paper |
-    paper_literal | paper_literal_rad), ``sea_scale``, ``model_error`` (controller | plant |
-    none), ``mass_factor``, ``damping_factor``, ``observer``, ``sync_gain``, ``rd_source``,
-    ``action_mode`` (full | residual), ``residual_scale`` (0.2, or a (thrust, torque) pair),
-    ``max_thrust`` (7000 N), ``max_torque`` (30000 N m), ``dt`` (0.05 s), ``decimation``,
-    ``max_cycles``, ``episode_time``, ``corridor`` (250 m), reward weights ``w_*`` and
-    ``termination_penalty``, ``observe_disturbance_estimate``, ``observe_coordination``,
-    ``error_obs_scale``, ``lookahead``, ``random_*``
-    ranges, ``render_mode`` (human | rgb_array), ``diagnostics`` (True; see Info),
-    ``backend`` (numba | numpy reference).
-    See ``usv_envs.envs.config.EnvConfig``.
+    Flat keyword arguments, validated at construction: an unknown key or a bad value raises
+    ``ConfigError`` naming the argument. Each is declared once, with its default and meaning,
+    in ``usv_envs.envs.config.EnvConfig``; ``docs/environment.md#arguments`` lists them all
+    (``EnvConfig.arguments_table()`` generates that table).
 
     ## Version History
 
