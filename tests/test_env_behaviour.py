@@ -89,6 +89,12 @@ def _state(env):
         ({"usv_0": [[0.0, 0.0]]}, r"usv_0 must have shape \(2,\)"),
         ({"usv_0": "fast"}, "usv_0 must be numeric"),
         ({"usv_1": None}, "usv_1 must be numeric with shape \\(2,\\), got None"),
+        ({"usv_1": np.array([0.1 + 1j, 0.0])}, "usv_1 must be numeric.*complex128"),
+        ({"usv_1": ["0.1", "0.2"]}, "usv_1 must be numeric.*real numbers only"),
+        ({"usv_2": np.array(["0.1", "0.2"])}, "usv_2 must be numeric.*real numbers only"),
+        ({"usv_2": b"12"}, "usv_2 must be numeric.*real numbers only"),
+        ({"usv_0": np.ma.array([0.1, 0.2], mask=[0, 1])}, "usv_0 must be numeric.*masked"),
+        ({"usv_0": [0.1, object()]}, "usv_0 must be numeric.*real numbers only"),
     ],
 )
 def test_bad_actions_raise_and_change_nothing(bad, message):
@@ -110,6 +116,17 @@ def test_bad_actions_raise_and_change_nothing(bad, message):
     for a in o1:
         np.testing.assert_array_equal(o1[a], o2[a])
         assert r1[a] == r2[a]
+
+
+def test_tensor_actions_needing_grad_are_refused_and_plain_ones_accepted():
+    torch = pytest.importorskip("torch")
+    env = formation_v0.parallel_env(scenario="random")
+    env.reset(seed=5)
+    good = {a: torch.tensor([0.1, -0.2]) for a in env.agents}
+    grad = {**good, "usv_1": torch.tensor([0.1, -0.2], requires_grad=True)}
+    with pytest.raises(ValueError, match=r"usv_1 is a tensor that requires grad"):
+        env.step(grad)
+    env.step(good)
 
 
 @pytest.mark.parametrize("action_mode", ["full", "residual"])

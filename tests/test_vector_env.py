@@ -73,13 +73,17 @@ def test_batched_infos_and_spaces():
         (np.full((4, 3, 2), np.nan), "env 0, agent usv_0"),
         ("go", "numeric"),
         (None, "numeric with shape .*got None"),
+        (np.zeros((4, 3, 2), complex), "complex128"),
+        (np.zeros((4, 3, 2)).astype(str), "real numbers only"),
+        (np.ma.zeros((4, 3, 2)), "masked array"),
     ],
 )
 def test_bad_actions_raise_and_change_nothing(actions, message):
     venv = FormationVectorEnv(4, scenario="random")
     venv.reset(seed=0)
     before = {k: np.array(v) for k, v in venv.sim.state._asdict().items()}
-    if isinstance(actions, np.ndarray) and actions.shape == (4, 3, 2) and np.isnan(actions).all():
+    nan = isinstance(actions, np.ndarray) and actions.dtype == np.float64
+    if nan and actions.shape == (4, 3, 2) and np.isnan(actions).all():
         actions = np.zeros((4, 3, 2))
         actions[2, 1, 0] = np.inf
         message = "env 2, agent usv_1"

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from usv_envs.params import MODEL_ERROR_SIDES, OFFSET_FRAMES, RD_SOURCES
-from usv_envs.paths import PATHS, Path
+from usv_envs.paths import PATHS, Path, make_path
 
 SCENARIOS = ("paper", "random")
 SEA_STATES = {  # name -> (calibration, enabled)
@@ -20,6 +23,26 @@ SEA_STATES = {  # name -> (calibration, enabled)
 }
 ACTION_MODES = ("full", "residual")
 RENDER_MODES = ("human", "rgb_array")
+
+
+def _short(value: Any) -> str:
+    """A repr for error messages, cut short: a huge value must not build a huge message."""
+    return _REPR.repr(value)
+
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 80
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars as the Python numbers they stand for (``np.int64(3)`` is an int here)."""
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    return value
 
 
 def _arg(default: Any, doc: str) -> Any:
@@ -160,131 +183,231 @@ class EnvConfig:
         """
         valid = cls.keys()
         fixed = dict(fixed or {})
-        unknown = sorted(set(kwargs) - set(valid))
+        unknown = sorted(set(kwargs) - set(valid), key=str)
         if unknown:
-            raise ConfigError(f"unknown argument(s) {unknown}; valid arguments: {valid}")
+            raise ConfigError(
+                f"got an unexpected keyword argument {unknown[0]!r} (unknown argument(s) "
+                f"{[_short(k) for k in unknown]}; valid arguments: {valid})"
+            )
+        kwargs = {key: _plain(value) for key, value in kwargs.items()}
         for key, value in fixed.items():
             if key in kwargs and kwargs[key] != value:
-                raise ConfigError(f"{key} is fixed to {value!r} in this env, got {kwargs[key]!r}")
+                raise ConfigError(
+                    f"{key} is fixed to {value!r} in this env, got {_short(kwargs[key])}"
+                )
         config = cls(**{**kwargs, **fixed})
         config.validate()
         return config
 
     def validate(self) -> None:
-        def fail(name: str, why: str) -> None:
-            raise ConfigError(f"{name}={getattr(self, name)!r}: {why}")
-
-        def choice(name: str, options: Sequence[str]) -> None:
-            if getattr(self, name) not in options:
-                fail(name, f"must be one of {list(options)}")
-
-        def number(name: str, lo: float = -math.inf, strict: bool = False, optional: bool = False):
-            value = getattr(self, name)
-            if value is None and optional:
-                return
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                fail(name, "must be a number")
-            if not math.isfinite(value):
-                fail(name, "must be finite")
-            if value < lo or (strict and value == lo):
-                fail(name, f"must be {'>' if strict else '>='} {lo}")
-
-        def integer(name: str, lo: int, optional: bool = False) -> None:
-            value = getattr(self, name)
-            if value is None and optional:
-                return
-            if isinstance(value, bool) or not isinstance(value, int):
-                fail(name, "must be an integer")
-            if value < lo:
-                fail(name, f"must be >= {lo}")
-
-        def interval(name: str, lo: float, hi: float = math.inf) -> None:
-            value = getattr(self, name)
-            try:
-                a, b = (float(v) for v in value)
-            except (TypeError, ValueError):
-                fail(name, "must be a (low, high) pair of numbers")
-            if not (lo <= a <= b <= hi):
-                fail(name, f"must satisfy {lo} <= low <= high <= {hi}")
-
-        integer("n_vessels", 1)
-        choice("scenario", SCENARIOS)
-        choice("sea_state", list(SEA_STATES))
-        choice("model_error", MODEL_ERROR_SIDES)
-        choice("action_mode", ACTION_MODES)
-        choice("rd_source", RD_SOURCES)
-        choice("backend", ("numba", "numpy"))
-        if self.offset_frame is not None:
-            choice("offset_frame", OFFSET_FRAMES)
-        if self.render_mode is not None:
-            choice("render_mode", RENDER_MODES)
-        if not isinstance(self.path, str | Path) and self.path is not None:
-            try:
-                if len(self.path) < 2:
-                    fail("path", "waypoints need at least two points")
-            except TypeError:
-                fail("path", f"must be one of {sorted(PATHS)}, waypoints or a Path")
-        elif isinstance(self.path, str) and self.path not in PATHS:
-            fail("path", f"must be one of {sorted(PATHS)}, waypoints or a Path")
-        for name in ("sea_scale", "sync_gain", "w_cross_track", "w_along_track", "w_formation"):
-            number(name, 0.0)
-        for name in ("w_speed", "w_effort", "w_action_rate", "w_team", "w_progress", "w_alive"):
-            number(name, 0.0)
-        for name in ("termination_penalty",):
-            number(name, 0.0)
-        for name in (
-            "mass_factor",
-            "damping_factor",
-            "max_thrust",
-            "max_torque",
-            "dt",
-            "error_obs_scale",
-        ):
-            number(name, 0.0, strict=True)
-        scale = self.residual_scale
-        pair = scale if isinstance(scale, list | tuple) else (scale,)
-        if len(pair) not in (1, 2) or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
-            for v in pair
-        ):
-            fail("residual_scale", "must be a number >= 0 or a (thrust, torque) pair of them")
-        number("corridor", 0.0, strict=True, optional=True)
-        number("episode_time", 0.0, strict=True, optional=True)
-        number("random_position_spread", 0.0)
-        number("random_heading_spread", 0.0)
-        integer("decimation", 1, optional=True)
-        integer("num_threads", 1)
+        """Raise :class:`ConfigError` naming the first bad argument. Besides types and
+        signs, sizes are bounded (``LIMITS``) so that no accepted value makes a reset or a
+        step run out of memory or time, and every reward stays finite."""
+        check = _Checker(self)
+        check.integer("n_vessels", 1)
+        for name, options in self._choices():
+            check.choice(name, options)
+        for name in ("sea_scale", "sync_gain", *WEIGHTS):
+            check.number(name, 0.0)
+        for name in ("mass_factor", "damping_factor", "max_thrust", "max_torque", "dt"):
+            check.number(name, 0.0, strict=True)
+        check.number("error_obs_scale", 0.0, strict=True)
+        check.residual_scale()
+        check.number("corridor", 0.0, strict=True, optional=True)
+        check.number("episode_time", 0.0, strict=True, optional=True)
+        check.number("random_position_spread", 0.0)
+        check.number("random_heading_spread", 0.0)
+        check.integer("decimation", 1, optional=True)
+        check.integer("num_threads", 1)
         import numba
 
-        if self.num_threads > numba.config.NUMBA_NUM_THREADS:
-            fail(
-                "num_threads", f"must be <= {numba.config.NUMBA_NUM_THREADS} (numba's thread pool)"
-            )
-        integer("max_cycles", 1, optional=True)
+        check.at_most("num_threads", numba.config.NUMBA_NUM_THREADS, "numba's thread pool")
+        check.integer("max_cycles", 1, optional=True)
         if self.dt > 1.0:
-            fail("dt", "physics step above 1 s is too coarse for this vessel (0.05 s recommended)")
-        interval("random_legs", 2)
-        interval("random_leg_length", 1.0)
-        interval("random_turn", 0.0, 170.0)
-        interval("random_radius", 1.0)
-        interval("random_speed", 0.0, 20.0)
-        if not isinstance(self.observer, bool):
-            fail("observer", "must be a bool")
-        for name in ("observe_disturbance_estimate", "observe_coordination", "diagnostics"):
-            if not isinstance(getattr(self, name), bool):
-                fail(name, "must be a bool")
+            check.fail("dt", "physics step above 1 s is too coarse for this vessel (0.05 s)")
+        check.interval("random_legs", 2, integer=True)
+        check.interval("random_leg_length", 1.0)
+        check.interval("random_turn", 0.0, 170.0)
+        check.interval("random_radius", 1.0)
+        check.interval("random_speed", 0.0, 20.0)
+        for name in ("observer", "observe_disturbance_estimate", "observe_coordination"):
+            check.boolean(name)
+        check.boolean("diagnostics")
+        check.distances("lookahead")
+        check.offsets("formation", self.n_vessels)
+        check.limits()
+        check.path("path")
+
+    def _choices(self) -> list[tuple[str, Sequence[str]]]:
+        choices = [
+            ("scenario", SCENARIOS),
+            ("sea_state", list(SEA_STATES)),
+            ("model_error", MODEL_ERROR_SIDES),
+            ("action_mode", ACTION_MODES),
+            ("rd_source", RD_SOURCES),
+            ("backend", ("numba", "numpy")),
+        ]
+        if self.offset_frame is not None:
+            choices.append(("offset_frame", OFFSET_FRAMES))
+        if self.render_mode is not None:
+            choices.append(("render_mode", RENDER_MODES))
+        return choices
+
+
+WEIGHTS = (
+    "w_cross_track",
+    "w_along_track",
+    "w_formation",
+    "w_speed",
+    "w_effort",
+    "w_action_rate",
+    "w_team",
+    "w_progress",
+    "w_alive",
+    "termination_penalty",
+)
+MAX_PATH_LENGTH = 200_000.0  # [m]: a path's projection grid grows with its length
+# Upper bounds (argument, limit, why): beyond them a reset or step would not fit in memory
+# or time, or a reward would overflow.
+LIMITS = (
+    ("n_vessels", 256, "vessels per formation"),
+    ("decimation", 10_000, "physics steps per env step"),
+    ("max_cycles", 10**9, "env steps per episode"),
+    ("episode_time", 1e7, "seconds per episode"),
+    ("sea_scale", 1e3, "times the paper's sea"),
+    ("corridor", 1e5, "metres"),
+    ("error_obs_scale", 1e5, "metres"),
+    ("random_position_spread", 1e4, "metres"),
+    ("random_heading_spread", 180.0, "degrees"),
+    ("max_thrust", 1e8, "N"),
+    ("max_torque", 1e9, "N m"),
+    ("sync_gain", 1e3, "1/s"),
+    *((name, 1e6, "so that every reward stays finite") for name in WEIGHTS),
+)
+
+
+class _Checker:
+    """The checks of :meth:`EnvConfig.validate`, each raising ConfigError on ``config``."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+
+    def fail(self, name: str, why: str) -> None:
+        raise ConfigError(f"{name}={_short(getattr(self.config, name))}: {why}")
+
+    def value(self, name: str) -> Any:
+        return getattr(self.config, name)
+
+    def choice(self, name: str, options: Sequence[str]) -> None:
+        if not isinstance(self.value(name), str) or self.value(name) not in options:
+            self.fail(name, f"must be one of {list(options)}")
+
+    def number(self, name: str, lo: float, strict: bool = False, optional: bool = False) -> None:
+        value = self.value(name)
+        if value is None and optional:
+            return
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(name, "must be a number")
+        if not math.isfinite(value):
+            self.fail(name, "must be finite")
+        if value < lo or (strict and value == lo):
+            self.fail(name, f"must be {'>' if strict else '>='} {lo}")
+
+    def integer(self, name: str, lo: int, optional: bool = False) -> None:
+        value = self.value(name)
+        if value is None and optional:
+            return
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(name, "must be an integer")
+        if value < lo:
+            self.fail(name, f"must be >= {lo}")
+
+    def boolean(self, name: str) -> None:
+        if not isinstance(self.value(name), bool):
+            self.fail(name, "must be a bool")
+
+    def at_most(self, name: str, limit: float, what: str) -> None:
+        value = self.value(name)
+        if value is not None and value > limit:
+            self.fail(name, f"must be <= {limit:g} ({what})")
+
+    def limits(self) -> None:
+        for name, limit, what in LIMITS:
+            self.at_most(name, limit, what)
+        if self.config.dt < 1e-4:
+            self.fail("dt", "must be >= 0.0001 s (episodes would take billions of steps)")
+
+    def numbers(self, name: str) -> list[float]:
+        """The entries of a sequence argument as floats (a string is not a sequence here)."""
+        value = self.value(name)
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+            self.fail(name, "must be a sequence of numbers")
         try:
-            lookahead = [float(x) for x in self.lookahead]
+            numbers = [float(_plain(v)) for v in value]
         except (TypeError, ValueError):
-            fail("lookahead", "must be a sequence of distances [m]")
-        if not lookahead or not all(math.isfinite(x) and x >= 0 for x in lookahead):
-            fail("lookahead", "must be non-empty, finite and >= 0")
-        if self.formation is not None:
-            try:
-                offsets = [(float(o[0]), float(o[1])) for o in self.formation]
-            except (TypeError, ValueError, IndexError):
-                fail("formation", "must be a sequence of (x, y) offsets [m]")
-            if len(offsets) != self.n_vessels:
-                fail("formation", f"needs {self.n_vessels} offsets (one per vessel)")
-            if not all(math.isfinite(v) for o in offsets for v in o):
-                fail("formation", "offsets must be finite")
+            self.fail(name, "must be a sequence of numbers")
+        if any(isinstance(v, bool | str | bytes) for v in value):
+            self.fail(name, "must be a sequence of numbers")
+        if not all(math.isfinite(v) for v in numbers):
+            self.fail(name, "must be finite")
+        return numbers
+
+    def interval(self, name: str, lo: float, hi: float = math.inf, integer: bool = False) -> None:
+        numbers = self.numbers(name)
+        if len(numbers) != 2:
+            self.fail(name, "must be a (low, high) pair of numbers")
+        a, b = numbers
+        if integer and (a != int(a) or b != int(b)):
+            self.fail(name, "must be a (low, high) pair of integers")
+        if not (lo <= a <= b <= hi):
+            self.fail(name, f"must satisfy {lo} <= low <= high <= {hi}")
+        if b > MAX_PATH_LENGTH:
+            self.fail(name, f"must be <= {MAX_PATH_LENGTH:g}")
+
+    def residual_scale(self) -> None:
+        scale = self.value("residual_scale")
+        pair = self.numbers("residual_scale") if not isinstance(scale, int | float) else [scale]
+        if isinstance(scale, bool) or len(pair) not in (1, 2) or not all(v >= 0 for v in pair):
+            self.fail("residual_scale", "must be a number >= 0 or a (thrust, torque) pair")
+        if not all(math.isfinite(v) and v <= 1e3 for v in pair):
+            self.fail("residual_scale", "must be finite and <= 1000")
+
+    def distances(self, name: str) -> None:
+        numbers = self.numbers(name)
+        if not numbers or not all(0 <= x <= MAX_PATH_LENGTH for x in numbers):
+            self.fail(name, f"must be non-empty distances in [0, {MAX_PATH_LENGTH:g}] m")
+        if len(numbers) > 64:
+            self.fail(name, "must have at most 64 distances")
+
+    def offsets(self, name: str, n_vessels: int) -> None:
+        value = self.value(name)
+        if value is None:
+            return
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
+            self.fail(name, "must be a sequence of (x, y) offsets [m]")
+        try:
+            offsets = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            self.fail(name, "must be a sequence of (x, y) offsets [m]")
+        if offsets.ndim != 2 or offsets.shape[1] != 2:
+            self.fail(name, "must be a sequence of (x, y) offsets [m]")
+        if len(offsets) != n_vessels:
+            self.fail(name, f"needs {n_vessels} offsets (one per vessel)")
+        if not np.all(np.isfinite(offsets)) or np.abs(offsets).max() > 1e5:
+            self.fail(name, "offsets must be finite and within 100 km")
+
+    def path(self, name: str) -> None:
+        value = self.value(name)
+        if isinstance(value, str) and value not in PATHS:
+            self.fail(name, f"must be one of {sorted(PATHS)}, waypoints or a Path")
+        if not isinstance(value, str | Path):
+            if value is None or isinstance(value, bytes) or not hasattr(value, "__len__"):
+                self.fail(name, f"must be one of {sorted(PATHS)}, waypoints or a Path")
+            if len(value) > 10_000:
+                self.fail(name, "must have at most 10000 waypoints")
+        try:
+            path = make_path(value)
+        except (TypeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            self.fail(name, f"not a valid path: {exc}")
+        if not (path.length <= MAX_PATH_LENGTH):
+            self.fail(name, f"path length must be <= {MAX_PATH_LENGTH:g} m")

@@ -14,6 +14,7 @@ from pettingzoo import ParallelEnv
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_KEYS, INFO_VECTOR_SLICES
+from usv_envs.envs.inputs import checked_seed, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
 from usv_envs.envs.scenario import (
     initial_path_parameters,
@@ -25,6 +26,7 @@ from usv_envs.envs.scenario import (
 from usv_envs.formation_sim import FormationSim
 
 TRAIL_LENGTH = 4000  # rendered trail, in env steps
+_MASKED = np.ma.MaskedArray
 
 
 class FormationParallelEnv(ParallelEnv):
@@ -218,6 +220,7 @@ class FormationParallelEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        seed = checked_seed(seed)
         if seed is not None or self.np_random is None:
             self.np_random, self._np_random_seed = seeding.np_random(seed)
         rng = self.np_random
@@ -247,7 +250,8 @@ class FormationParallelEnv(ParallelEnv):
         diagnostics = self.cfg.diagnostics
         if self._pipeline.step(action, self._rngs, diagnostics) is None:  # fills the views
             self._explain_bad_action(actions)  # not finite (and nothing changed): raises
-        self._obs = obs_rows = self._obs_rows.copy()
+        obs_rows = self._obs_rows.copy()  # the caller's; state() reads the buffer itself
+        self._obs = self._obs_rows
         self._cycle += 1
         code = self._reason.item()
         terminated = code > 0
@@ -322,13 +326,16 @@ class FormationParallelEnv(ParallelEnv):
                 f"actions must have exactly the live agents {self.agents}; "
                 f"missing {missing}, unknown {unknown}"
             )
+        if n == 1:  # one agent: itemgetter gave the bare value
+            ordered = (ordered,)
+        if _MASKED in map(type, ordered):
+            self._explain_bad_action(actions)
         try:
-            if n == 1:  # one agent: itemgetter gave the bare value
-                ordered = (ordered,)
-            # (N, 2) and then a view with the env axis: numpy builds it in half the time
-            # of the nested (1, N, 2) (about 0.5 us a step)
-            out = np.array(ordered, dtype=np.float64)
-        except (TypeError, ValueError):
+            # (N, 2) and then a view with the env axis: numpy builds it in half the time of
+            # the nested (1, N, 2). same_kind casting refuses strings, bytes, complex and
+            # objects, which a float64 conversion would parse or truncate.
+            out = np.array(ordered).astype(np.float64, casting="same_kind", copy=False)
+        except (TypeError, ValueError, RuntimeError):  # RuntimeError: a tensor needing grad
             out = None
         if out is None or out.shape != self._action_shape:
             self._explain_bad_action(actions)
@@ -336,22 +343,14 @@ class FormationParallelEnv(ParallelEnv):
 
     def _explain_bad_action(self, actions: Mapping[str, Any]) -> None:
         for agent in self.possible_agents:
-            if actions[agent] is None:  # numpy would read it as a NaN of shape ()
-                raise ValueError(f"action of {agent} must be numeric with shape (2,), got None")
-            try:
-                a = np.asarray(actions[agent], dtype=np.float64)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(
-                    f"action of {agent} must be numeric with shape (2,): {exc}"
-                ) from None
-            if a.shape != (2,):
-                raise ValueError(f"action of {agent} must have shape (2,), got shape {a.shape}")
+            a = real_action_array(actions[agent], f"action of {agent}", (2,))
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"action of {agent} must be finite, got {a.tolist()}")
         raise ValueError("actions must be finite arrays of shape (2,)")  # pragma: no cover
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
-        return dict(zip(self.possible_agents, self._obs, strict=False))  # N and N rows
+        """Rows of a copy: editing a returned observation changes nothing here."""
+        return dict(zip(self.possible_agents, self._obs.copy(), strict=False))  # N, N rows
 
     def _infos(self, reason: str, by: int) -> dict[str, dict]:
         """The per-agent info dicts of the step just taken (keys: ``_info_keys``)."""

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from usv_envs.envs.config import SEA_STATES, EnvConfig
+from usv_envs.envs.config import SEA_STATES, ConfigError, EnvConfig
 from usv_envs.formation_sim import PAPER_OFFSETS, SimConfig, default_offsets
 from usv_envs.paths import Path, make_path, waypoint_path
 from usv_envs.scenarios import PAPER_NU0, build_config
@@ -20,14 +20,19 @@ RANDOM_TAIL = 3000.0  # the last leg continues this far past the final waypoint 
 def formation_offsets(cfg: EnvConfig) -> tuple[tuple[float, float], ...]:
     """The formation: ``cfg.formation`` if given, else a line abreast suited to the scenario.
 
-    Paper: the paper's offsets for 3 vessels, 100 m spacing otherwise. Random (path frame):
+    Paper: the paper's offsets for 3 vessels, otherwise 100 m spacing, narrowed so that the
+    outermost vessel starts well inside the corridor. Random (path frame):
     spacing up to 40 m, narrowed so the outermost vessel stays inside the tightest turn.
     """
     if cfg.formation is not None:
         return tuple((float(o[0]), float(o[1])) for o in cfg.formation)
+    ranks = max(1, math.ceil((cfg.n_vessels - 1) / 2))  # vessels on each side of the leader
     if cfg.scenario == "paper":
-        return PAPER_OFFSETS if cfg.n_vessels == 3 else default_offsets(cfg.n_vessels, 100.0)
-    ranks = max(1, math.ceil((cfg.n_vessels - 1) / 2))
+        if cfg.n_vessels == 3:
+            return PAPER_OFFSETS
+        # Every vessel starts at the path's start: the outermost must start inside the corridor.
+        corridor = math.inf if cfg.corridor is None else cfg.corridor
+        return default_offsets(cfg.n_vessels, min(100.0, 0.8 * corridor / ranks))
     spacing = min(40.0, 0.6 * cfg.random_radius[0] / ranks)
     return default_offsets(cfg.n_vessels, spacing)
 
@@ -41,8 +46,8 @@ def sim_config(cfg: EnvConfig) -> SimConfig:
         min_radius = cfg.random_radius[0] if cfg.scenario == "random" else _min_radius(path)
         widest = max(abs(o[1]) for o in offsets)
         if widest >= min_radius:
-            raise ValueError(
-                f"formation offset {widest:.0f} m to the side is wider than the tightest turn "
+            raise ConfigError(
+                f"formation: offset {widest:.0f} m to the side is wider than the tightest turn "
                 f"radius ({min_radius:.0f} m): path-frame offsets would fold over"
             )
     return build_config(

@@ -12,6 +12,7 @@ from gymnasium.utils import seeding
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_VECTOR_SLICES
+from usv_envs.envs.inputs import checked_seeds, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
 from usv_envs.envs.scenario import (
     initial_path_parameters,
@@ -78,14 +79,7 @@ class FormationVectorEnv:
     def reset(
         self, seed: int | Sequence[int] | None = None, options: dict | None = None
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        if seed is None:
-            seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, int | np.integer):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = [int(s) for s in seed]
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
+        seeds = checked_seeds(seed, self.num_envs)  # all checked before any generator changes
         for b, s in enumerate(seeds):
             if s is not None or self._rngs[b] is None:
                 self._rngs[b] = seeding.np_random(s)[0]
@@ -163,18 +157,10 @@ class FormationVectorEnv:
         self._pipeline.restart(envs)
 
     def _validate(self, actions: Any) -> np.ndarray:
+        # A new C-ordered copy: the caller's array is not clipped, and the compiled step
+        # takes C-contiguous actions (numba raised on a Fortran-ordered copy).
         expected = (self.num_envs, self.n_vessels, 2)
-        if actions is None:  # numpy would read it as a NaN of shape ()
-            raise ValueError(f"actions must be numeric with shape {expected}, got None")
-        try:
-            # A C-ordered copy: the caller's array is not clipped, and the compiled step
-            # takes C-contiguous actions (numba raised on a Fortran-ordered copy).
-            a = np.array(actions, dtype=np.float64, order="C")
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions must be numeric with shape {expected}: {exc}") from None
-        if a.shape != expected:
-            raise ValueError(f"actions must have shape {expected}, got {a.shape}")
-        return a  # the step checks finiteness (and clips)
+        return real_action_array(actions, "actions", expected)  # the step checks finiteness
 
     @staticmethod
     def _lean_infos(reason: np.ndarray, vessel: np.ndarray) -> dict[str, Any]:
