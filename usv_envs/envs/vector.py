@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from usv_envs.envs.config import EnvConfig
+from usv_envs.envs.config import ConfigError, EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_VECTOR_SLICES
 from usv_envs.envs.inputs import checked_seeds, real_action_array
@@ -22,6 +22,9 @@ from usv_envs.envs.scenario import (
     sim_config,
 )
 from usv_envs.formation_sim import FormationSim
+
+MAX_ENVS = 1 << 20  # sub-envs
+MAX_VESSELS = 1 << 22  # vessels in all sub-envs together (about 2 kB of state each)
 
 
 class FormationVectorEnv:
@@ -46,11 +49,18 @@ class FormationVectorEnv:
     render_mode = None
 
     def __init__(self, num_envs: int, **kwargs: Any) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+            raise ConfigError(f"num_envs must be an integer >= 1, got {type(num_envs).__name__}")
+        num_envs = int(num_envs)
+        if not 1 <= num_envs <= MAX_ENVS:
+            raise ConfigError(f"num_envs must be in [1, {MAX_ENVS}], got {num_envs}")
         if kwargs.get("render_mode") is not None:
             raise ValueError("FormationVectorEnv does not render; use formation_v0.parallel_env")
         cfg = EnvConfig.from_kwargs(kwargs)
+        if num_envs * cfg.n_vessels > MAX_VESSELS:
+            raise ConfigError(
+                f"num_envs x n_vessels must be <= {MAX_VESSELS}, got {num_envs * cfg.n_vessels}"
+            )
         self.cfg = cfg
         self.num_envs = num_envs
         self.n_vessels = cfg.n_vessels
