@@ -22,7 +22,10 @@ SUBCOMMANDS = (
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with exit code 2 and no traceback on bad input (argparse's own convention)."""
+    """argparse with exit code 2, no traceback and one line on bad input (no usage block)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path as FsPath
 from typing import Any
+
+from usv_envs.envs.config import short_repr
 
 SECTION_KEYS = {"n_envs", "env", "policy", "policy_kwargs", "normalize", "hyperparams"}
 RUN_KEYS = {"algo", "action_mode", "seed"}
@@ -11,10 +14,47 @@ NORMALIZE_KEYS = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon
 # Hyperparameters SB3 accepts as a schedule (a function of the remaining progress, 1 -> 0).
 SCHEDULE_KEYS = ("learning_rate", "clip_range")
 LINEAR_PREFIX = "lin_"
+MAX_N_ENVS = 4096
+# (low, high, kind) of the hyperparameters we know; SB3 rejects unknown names itself.
+# kind: "number", "int", "rate" (a number or lin_X), "ent" (a number or auto[_X]).
+HYPERPARAM_RULES = {
+    "learning_rate": (0.0, math.inf, "rate"),
+    "clip_range": (0.0, math.inf, "rate"),
+    "gamma": (0.0, 1.0, "number"),
+    "gae_lambda": (0.0, 1.0, "number"),
+    "ent_coef": (0.0, math.inf, "ent"),
+    "vf_coef": (0.0, math.inf, "number"),
+    "max_grad_norm": (0.0, math.inf, "number"),
+    "tau": (0.0, 1.0, "number"),
+    "target_kl": (0.0, math.inf, "number"),
+    "n_steps": (1, 10**7, "int"),
+    "batch_size": (1, 10**7, "int"),
+    "n_epochs": (1, 10**4, "int"),
+    "buffer_size": (1, 10**8, "int"),
+    "learning_starts": (0, 10**9, "int"),
+    "gradient_steps": (-1, 10**4, "int"),
+    "train_freq": (1, 10**7, "int"),
+}
+# Bounds that are open at the low end (a gamma of 0 or a learning rate of 0 is no run).
+OPEN_LOW = {"learning_rate", "clip_range", "gamma", "max_grad_norm", "tau", "target_kl"}
+NORMALIZE_RULES = {
+    "norm_obs": (0, 1, "bool"),
+    "norm_reward": (0, 1, "bool"),
+    "clip_obs": (0.0, math.inf, "number"),
+    "clip_reward": (0.0, math.inf, "number"),
+    "epsilon": (0.0, 1.0, "number"),
+}
 
 
 class ConfigFileError(ValueError):
     """A training config that cannot be used; the message says where and why."""
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's message as one short line, for the command's one-line errors."""
+    lines = str(exc).strip().splitlines()
+    line = lines[0] if lines else type(exc).__name__
+    return line if len(line) <= 200 else line[:197] + "..."
 
 
 def _yaml():
@@ -25,15 +65,11 @@ def _yaml():
 
 def load_run_config(path: FsPath, mode: str | None) -> dict[str, Any]:
     """Load ``path`` and return the section for ``mode`` (None: a saved run config), validated."""
-    yaml = _yaml()
     try:
         text = FsPath(path).read_text()
     except OSError as exc:
         raise ConfigFileError(f"cannot read config {path}: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigFileError(f"config {path} is not valid YAML: {exc}") from None
+    data = safe_yaml(text, f"config {path}")
     if not isinstance(data, dict):
         raise ConfigFileError(f"config {path} must be a mapping, got {type(data).__name__}")
     if mode is not None:
@@ -43,6 +79,34 @@ def load_run_config(path: FsPath, mode: str | None) -> dict[str, Any]:
     else:
         section = data
     return validate_section(section, f"{path}" + (f" [{mode}]" if mode else ""), mode)
+
+
+MAX_YAML_BYTES = 1 << 20
+MAX_YAML_ALIASES = 16  # nested aliases multiply: 16 of them cannot expand beyond 2^16 nodes
+
+
+def safe_yaml(text: str, where: str) -> Any:
+    """``yaml.safe_load`` of a document of bounded size and few aliases (a small document
+    with nested aliases can expand to billions of nodes)."""
+    yaml = _yaml()
+    if len(text) > MAX_YAML_BYTES:
+        raise ConfigFileError(f"{where} is larger than {MAX_YAML_BYTES} bytes")
+    try:
+        aliases = sum(isinstance(token, yaml.AliasToken) for token in yaml.scan(text))
+        if aliases > MAX_YAML_ALIASES:
+            raise ConfigFileError(
+                f"{where} has {aliases} YAML aliases (at most {MAX_YAML_ALIASES} are allowed)"
+            )
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigFileError(f"{where} is not valid YAML: {_yaml_problem(exc)}") from None
+
+
+def _yaml_problem(exc: Exception) -> str:
+    """A YAML error in one line: the problem and where it is."""
+    problem = getattr(exc, "problem", None) or one_line(exc)
+    mark = getattr(exc, "problem_mark", None)
+    return f"{problem} (line {mark.line + 1}, column {mark.column + 1})" if mark else problem
 
 
 def validate_section(section: Any, where: str, mode: str | None) -> dict[str, Any]:
@@ -58,8 +122,10 @@ def validate_section(section: Any, where: str, mode: str | None) -> dict[str, An
         if not isinstance(section.get(key), dict):
             raise ConfigFileError(f"{where}: '{key}' must be a mapping")
     n_envs = section.get("n_envs", 8)
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
-        raise ConfigFileError(f"{where}: n_envs must be an integer >= 1, got {n_envs!r}")
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or not 1 <= n_envs <= MAX_N_ENVS:
+        raise ConfigFileError(
+            f"{where}: n_envs must be an integer in [1, {MAX_N_ENVS}], got {short_repr(n_envs)}"
+        )
     env = dict(section["env"])
     want_mode = mode or section.get("action_mode")
     if want_mode is not None and env.get("action_mode", want_mode) != want_mode:
@@ -75,13 +141,12 @@ def validate_section(section: Any, where: str, mode: str | None) -> dict[str, An
         raise ConfigFileError(
             f"{where}: normalize must be a mapping with keys from {sorted(NORMALIZE_KEYS)}"
         )
+    for key, value in normalize.items():
+        check_value(f"{where}: normalize.{key}", value, NORMALIZE_RULES[key])
+    check_hyperparams(section["hyperparams"], f"{where}: hyperparams")
     policy_kwargs = section.get("policy_kwargs", {})
     if policy_kwargs is not None and not isinstance(policy_kwargs, dict):
         raise ConfigFileError(f"{where}: policy_kwargs must be a mapping")
-    for key in SCHEDULE_KEYS:
-        value = section["hyperparams"].get(key)
-        if isinstance(value, str):
-            _linear_start(value, f"{where}: hyperparams.{key}")
     out = dict(section)
     out["env"] = env
     out["n_envs"] = n_envs
@@ -95,7 +160,7 @@ def _linear_start(text: str, where: str) -> float:
         start = float(number) if number is not None else float("nan")
     except ValueError:
         start = float("nan")
-    if not start > 0.0:
+    if not 0.0 < start < math.inf:
         raise ConfigFileError(
             f"{where}: {text!r} is neither a number nor '{LINEAR_PREFIX}<positive number>'"
         )
@@ -122,8 +187,8 @@ def parse_rate(text: str) -> float | str:
     except ValueError:
         _linear_start(text, "--learning-rate")
         return text
-    if not value > 0.0:
-        raise ConfigFileError(f"--learning-rate must be positive, got {text}")
+    if not 0.0 < value < math.inf:
+        raise ConfigFileError(f"--learning-rate must be positive and finite, got {text}")
     return value
 
 
@@ -148,7 +213,41 @@ def resolve_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
 
 
 def save_yaml(path: FsPath, data: dict[str, Any], append: bool = False) -> None:
+    """Write ``data`` (``append``: as one more entry of a YAML list), atomically."""
+    from training.run_files import write_text_atomically
+
     yaml = _yaml()
     text = yaml.safe_dump([data] if append else data, sort_keys=False)
-    with open(path, "a" if append else "w") as fh:
-        fh.write(text)
+    path = FsPath(path)
+    if append and path.is_file():
+        text = path.read_text() + text
+    write_text_atomically(path, text)
+
+
+def check_hyperparams(hyperparams: dict[str, Any], where: str) -> None:
+    for key, value in hyperparams.items():
+        if key in HYPERPARAM_RULES and not (key == "target_kl" and value is None):
+            check_value(f"{where}.{key}", value, HYPERPARAM_RULES[key], open_low=key in OPEN_LOW)
+
+
+def check_value(where: str, value: Any, rule: tuple, open_low: bool = True) -> None:
+    """``value`` obeys ``rule`` = (low, high, kind), else ConfigFileError naming ``where``."""
+    low, high, kind = rule
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigFileError(f"{where} must be true or false, got {short_repr(value)}")
+        return
+    if kind == "rate" and isinstance(value, str):
+        _linear_start(value, where)
+        return
+    if kind == "ent" and isinstance(value, str) and value.startswith("auto"):
+        return
+    integer = kind == "int"
+    types = int if integer else int | float
+    if isinstance(value, bool) or not isinstance(value, types):
+        what = "an integer" if integer else "a number"
+        raise ConfigFileError(f"{where} must be {what}, got {short_repr(value)}")
+    below = value <= low if open_low and not integer else value < low
+    if not math.isfinite(value) or below or value > high:
+        opening = "(" if open_low and not integer else "["
+        raise ConfigFileError(f"{where} must be in {opening}{low:g}, {high:g}], got {value!r}")

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from baselines.metrics import finite_or_none
+from training.configs_io import one_line
 from training.train import TEST_SEED_BASE
 
 PRETRAINED_DIR = FsPath(__file__).parent / "pretrained"
@@ -314,6 +315,8 @@ def parse_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser) -> li
             parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
         if not seeds:
             parser.error("--seeds is empty")
+        if min(seeds) < 0:
+            parser.error(f"--seeds must be >= 0, got {min(seeds)}")
         return seeds
     k = 1 if args.scenario == "paper" else 8
     if args.episodes is not None:
@@ -325,13 +328,18 @@ def parse_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser) -> li
 
 def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     seeds = parse_seeds(args, parser)
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {args.out} is a file, not a directory")
     try:
         policy = make_policy(args.policy)
     except (FileNotFoundError, ValueError, KeyError) as exc:
-        print(f"usv-envs evaluate: {exc}", file=sys.stderr)
+        print(f"usv-envs evaluate: {one_line(exc)}", file=sys.stderr)
         return 2
     except Exception as exc:  # a corrupt or foreign model file
-        print(f"usv-envs evaluate: cannot load policy {args.policy!r}: {exc}", file=sys.stderr)
+        print(
+            f"usv-envs evaluate: cannot load policy {args.policy!r}: {one_line(exc)}",
+            file=sys.stderr,
+        )
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()

@@ -3,7 +3,10 @@
 Each run directory holds ``config.yaml`` (the resolved configuration), ``command.txt``,
 ``model.zip``, ``vecnormalize.pkl`` (observation/reward normalisation statistics),
 ``checkpoints/``, ``eval/`` (EvalCallback on held-out seeds: best model, evaluations.npz) and
-``tb/`` (TensorBoard logs). Ctrl-C saves the model; ``--resume RUN`` continues a run.
+``tb/`` (TensorBoard logs). Every file is written atomically (``training.run_files``); a
+non-empty ``--out`` is refused unless ``--overwrite``. Ctrl-C or SIGTERM saves the model;
+``--resume RUN`` continues a run. An update that makes the policy non-finite stops the run
+with the last finite policy saved (exit status 1).
 """
 
 from __future__ import annotations
@@ -16,13 +19,16 @@ from pathlib import Path as FsPath
 from typing import Any
 
 from training.configs_io import (
+    MAX_N_ENVS,
     ConfigFileError,
     as_schedule,
     load_run_config,
+    one_line,
     parse_rate,
     resolve_schedules,
     save_yaml,
 )
+from training.run_files import prepare_new_run_dir, sigterm_as_interrupt, write_text_atomically
 
 ALGOS = ("ppo", "sac")
 MODES = ("residual", "full")
@@ -34,8 +40,8 @@ TEST_SEED_BASE = 100
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--algo", choices=ALGOS, default="ppo")
-    parser.add_argument("--action-mode", choices=MODES, default="residual")
+    parser.add_argument("--algo", choices=ALGOS, default=None, help="default: ppo")
+    parser.add_argument("--action-mode", choices=MODES, default=None, help="default: residual")
     parser.add_argument(
         "--config",
         type=FsPath,
@@ -49,12 +55,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="vessel-steps to train (each vessel of each env counts)",
     )
     parser.add_argument("--n-envs", type=int, default=None, help="formation envs (default: config)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=None, help="default: 0")
     parser.add_argument(
         "--out", type=FsPath, default=None, help="run directory (default runs/ALGO_MODE_SEED)"
     )
     parser.add_argument(
         "--resume", type=FsPath, default=None, help="continue the run in this directory"
+    )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the run in --out (by default a non-empty --out is refused)",
     )
     parser.add_argument(
         "--eval-freq", type=int, default=50_000, help="vessel-steps between evaluations"
@@ -73,19 +84,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+RESUME_FIXED = ("algo", "action_mode", "n_envs", "seed", "out", "config", "overwrite")
+
+
 def _check(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
     for name in ("total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq", "threads"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
-    if args.n_envs is not None and args.n_envs < 1:
-        parser.error("--n-envs must be >= 1")
-    if args.resume is not None and not (args.resume / "model.zip").is_file():
-        parser.error(f"--resume {args.resume}: no model.zip there")
+    if args.seed is not None and args.seed < 0:
+        parser.error("--seed must be >= 0")
+    if args.n_envs is not None and not 1 <= args.n_envs <= MAX_N_ENVS:
+        parser.error(f"--n-envs must be in [1, {MAX_N_ENVS}]")
+    if args.resume is not None:
+        given = [name for name in RESUME_FIXED if getattr(args, name) not in (None, False)]
+        if given:
+            flags = ", ".join(f"--{name.replace('_', '-')}" for name in given)
+            parser.error(f"--resume continues a run as it was configured; drop {flags}")
+        if not (args.resume / "model.zip").is_file():
+            parser.error(f"--resume {args.resume}: no model.zip there")
     if args.learning_rate is not None:
         try:
             args.learning_rate = parse_rate(args.learning_rate)
         except ConfigFileError as exc:
             parser.error(str(exc))
+    args.algo = args.algo or "ppo"
+    args.action_mode = args.action_mode or "residual"
+    args.seed = 0 if args.seed is None else args.seed
 
 
 def make_vec_envs(run_cfg: dict[str, Any], seed: int, n_envs: int | None = None):
@@ -115,69 +139,51 @@ def _algo_class(name: str):
     return {"ppo": PPO, "sac": SAC}[name]
 
 
+class TrainingDiverged(RuntimeError):
+    """An update made the policy non-finite; the last finite policy was saved."""
+
+
 def train(args: argparse.Namespace) -> FsPath:
     """Run (or resume) training; returns the run directory."""
     import torch
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    from training.callbacks import (
+        AtomicCheckpoints,
+        FiniteGuard,
+        SaveBest,
+        learn_guarded,
+        save_run_state,
+    )
 
     torch.set_num_threads(args.threads)
     if args.resume is not None:
         out = args.resume
         run_cfg = load_run_config(out / "config.yaml", None)
-        algo = run_cfg["algo"]
     else:
-        algo = args.algo
-        config_path = args.config or FsPath(__file__).parent / "configs" / f"{algo}.yaml"
-        run_cfg = load_run_config(config_path, args.action_mode)
-        run_cfg.update(algo=algo, action_mode=args.action_mode, seed=args.seed)
-        if args.n_envs is not None:
-            run_cfg["n_envs"] = args.n_envs
-        if args.learning_rate is not None:
-            run_cfg["hyperparams"]["learning_rate"] = args.learning_rate
-        out = args.out or FsPath("runs") / f"{algo}_{args.action_mode}_{args.seed}"
-    out.mkdir(parents=True, exist_ok=True)
-    seed = int(run_cfg["seed"])
+        run_cfg = _new_run_config(args)
+        out = args.out or FsPath("runs") / f"{args.algo}_{args.action_mode}_{args.seed}"
+        prepare_new_run_dir(out, args.overwrite)
+    algo, seed = run_cfg["algo"], int(run_cfg["seed"])
     train_env, eval_env = make_vec_envs(run_cfg, seed)
-    cls = _algo_class(algo)
     if args.resume is not None:
-        train_env = VecNormalize.load(str(out / "vecnormalize.pkl"), train_env.venv)
-        model = cls.load(out / "model.zip", env=train_env, device="cpu")
-        done_before = model.num_timesteps
-        if args.learning_rate is not None:
-            model.learning_rate = as_schedule(args.learning_rate)
-            model._setup_lr_schedule()
+        model = _resumed_model(algo, out, train_env, args.learning_rate)
     else:
-        try:
-            model = cls(
-                run_cfg.get("policy", "MlpPolicy"),
-                train_env,
-                policy_kwargs=run_cfg.get("policy_kwargs"),
-                tensorboard_log=str(out / "tb"),
-                seed=seed,
-                device="cpu",
-                verbose=0,
-                **resolve_schedules(run_cfg["hyperparams"]),
-            )
-        except (TypeError, ValueError) as exc:
-            raise ConfigFileError(f"bad {algo} hyperparameters or policy settings: {exc}") from None
+        model = _new_model(algo, run_cfg, train_env, out, seed)
         save_yaml(out / "config.yaml", run_cfg)
-        done_before = 0
-    with open(out / "command.txt", "a") as fh:
-        fh.write(shlex.join(["usv-envs", "train", *sys.argv[2:]]) + "\n")
+    done_before = model.num_timesteps
+    command = shlex.join(["usv-envs", "train", *sys.argv[2:]]) + "\n"
+    old = (out / "command.txt").read_text() if (out / "command.txt").is_file() else ""
+    write_text_atomically(out / "command.txt", old + command)
     per_call = train_env.num_envs
+    guard = FiniteGuard()
     callbacks = [
-        CheckpointCallback(
-            max(args.checkpoint_freq // per_call, 1),
-            str(out / "checkpoints"),
-            name_prefix="model",
-            save_vecnormalize=True,
-        ),
+        AtomicCheckpoints(max(args.checkpoint_freq // per_call, 1), out / "checkpoints"),
         EvalCallback(
             eval_env,
             n_eval_episodes=args.eval_episodes * eval_env.num_envs,
             eval_freq=max(args.eval_freq // per_call, 1),
-            best_model_save_path=str(out / "eval"),
+            callback_on_new_best=SaveBest(out / "eval" / "best_model.zip"),
             log_path=str(out / "eval"),
             deterministic=True,
             verbose=0,
@@ -186,18 +192,20 @@ def train(args: argparse.Namespace) -> FsPath:
     start = time.perf_counter()
     interrupted = False
     try:
-        model.learn(
-            total_timesteps=args.total_timesteps,
-            callback=callbacks,
-            reset_num_timesteps=args.resume is None,
-            progress_bar=not args.no_progress and _has_progress_bar(),
-            tb_log_name=f"{algo}_{run_cfg['action_mode']}",
-        )
+        with sigterm_as_interrupt():
+            learn_guarded(
+                model,
+                guard,
+                total_timesteps=args.total_timesteps,
+                callback=callbacks,
+                reset_num_timesteps=args.resume is None,
+                progress_bar=not args.no_progress and _has_progress_bar(),
+                tb_log_name=f"{algo}_{run_cfg['action_mode']}",
+            )
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - start
-    model.save(out / "model.zip")
-    train_env.save(str(out / "vecnormalize.pkl"))
+    save_run_state(model, out)
     log = {
         "timesteps": int(model.num_timesteps),
         "timesteps_this_call": int(model.num_timesteps - done_before),
@@ -206,13 +214,75 @@ def train(args: argparse.Namespace) -> FsPath:
     }
     if args.learning_rate is not None:
         log["learning_rate"] = args.learning_rate
+    if guard.failed:
+        log["diverged"] = True
     save_yaml(out / "train_log.yaml", log, append=True)
+    if guard.failed:
+        raise TrainingDiverged(
+            f"stopped at {model.num_timesteps} vessel-steps: an update made the policy "
+            f"non-finite (a NaN or infinite loss); {out / 'model.zip'} holds the last finite one"
+        )
     what = "interrupted; saved" if interrupted else "saved"
     print(
         f"{what} {out / 'model.zip'} after {model.num_timesteps} vessel-steps "
         f"({wall:.0f} s this call)"
     )
     return out
+
+
+def _new_run_config(args: argparse.Namespace) -> dict[str, Any]:
+    config_path = args.config or FsPath(__file__).parent / "configs" / f"{args.algo}.yaml"
+    run_cfg = load_run_config(config_path, args.action_mode)
+    run_cfg.update(algo=args.algo, action_mode=args.action_mode, seed=args.seed)
+    if args.n_envs is not None:
+        run_cfg["n_envs"] = args.n_envs
+    if args.learning_rate is not None:
+        run_cfg["hyperparams"]["learning_rate"] = args.learning_rate
+    return run_cfg
+
+
+def _new_model(algo: str, run_cfg: dict[str, Any], train_env, out: FsPath, seed: int):
+    try:
+        return _algo_class(algo)(
+            run_cfg.get("policy", "MlpPolicy"),
+            train_env,
+            policy_kwargs=run_cfg.get("policy_kwargs"),
+            tensorboard_log=str(out / "tb"),
+            seed=seed,
+            device="cpu",
+            verbose=0,
+            **resolve_schedules(run_cfg["hyperparams"]),
+        )
+    except (TypeError, ValueError, AssertionError) as exc:
+        raise ConfigFileError(
+            f"bad {algo} hyperparameters or policy settings: {one_line(exc)}"
+        ) from None
+
+
+def _resumed_model(algo: str, out: FsPath, train_env, learning_rate: float | str | None):
+    """The run's model on ``train_env`` with its saved normalisation statistics; a run that
+    cannot be continued is a ConfigFileError saying why, in one line."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    stats = out / "vecnormalize.pkl"
+    if not stats.is_file():
+        raise ConfigFileError(f"--resume {out}: no vecnormalize.pkl there (an incomplete run)")
+    try:
+        train_env = VecNormalize.load(str(stats), train_env.venv)
+    except Exception as exc:  # a truncated or foreign pickle, another observation layout
+        raise ConfigFileError(
+            f"--resume {out}: vecnormalize.pkl does not fit the run's env: {one_line(exc)}"
+        ) from None
+    try:
+        model = _algo_class(algo).load(out / "model.zip", env=train_env, device="cpu")
+    except Exception as exc:  # a truncated zip, another algorithm, other spaces
+        raise ConfigFileError(
+            f"--resume {out}: model.zip is not a {algo} model for the run's env: {one_line(exc)}"
+        ) from None
+    if learning_rate is not None:
+        model.learning_rate = as_schedule(learning_rate)
+        model._setup_lr_schedule()
+    return model
 
 
 def _has_progress_bar() -> bool:
@@ -231,6 +301,9 @@ def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     except ConfigFileError as exc:
         print(f"usv-envs train: {exc}", file=sys.stderr)
         return 2
+    except TrainingDiverged as exc:
+        print(f"usv-envs train: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         return 130
     return 0

@@ -25,7 +25,7 @@ ACTION_MODES = ("full", "residual")
 RENDER_MODES = ("human", "rgb_array")
 
 
-def _short(value: Any) -> str:
+def short_repr(value: Any) -> str:
     """A repr for error messages, cut short: a huge value must not build a huge message."""
     return _REPR.repr(value)
 
@@ -187,13 +187,13 @@ class EnvConfig:
         if unknown:
             raise ConfigError(
                 f"got an unexpected keyword argument {unknown[0]!r} (unknown argument(s) "
-                f"{[_short(k) for k in unknown]}; valid arguments: {valid})"
+                f"{', '.join(short_repr(k) for k in unknown)}; valid arguments: {valid})"
             )
         kwargs = {key: _plain(value) for key, value in kwargs.items()}
         for key, value in fixed.items():
             if key in kwargs and kwargs[key] != value:
                 raise ConfigError(
-                    f"{key} is fixed to {value!r} in this env, got {_short(kwargs[key])}"
+                    f"{key} is fixed to {value!r} in this env, got {short_repr(kwargs[key])}"
                 )
         config = cls(**{**kwargs, **fixed})
         config.validate()
@@ -293,7 +293,7 @@ class _Checker:
         self.config = config
 
     def fail(self, name: str, why: str) -> None:
-        raise ConfigError(f"{name}={_short(getattr(self.config, name))}: {why}")
+        raise ConfigError(f"{name}={short_repr(getattr(self.config, name))}: {why}")
 
     def value(self, name: str) -> Any:
         return getattr(self.config, name)

@@ -1,0 +1,103 @@
+"""A run directory's files: written atomically, never overwritten by another run.
+
+Every file of a run (model, normalisation statistics, config, log, checkpoints, best model) is
+written to a temporary file beside it and renamed into place, so a reader sees the old file or
+the new one, never a part. While a run saves, SIGINT and SIGTERM are held until the save is
+done, so a second Ctrl-C cannot cut it short either.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path as FsPath
+from typing import Any
+
+from training.configs_io import ConfigFileError
+
+RUN_MARKERS = ("config.yaml", "model.zip", "command.txt", "train_log.yaml")
+
+
+def write_atomically(path: FsPath, write: Callable[[FsPath], Any], suffix: str = "") -> None:
+    """Call ``write(tmp)`` on a temporary file in ``path``'s directory, then rename it onto
+    ``path``. ``suffix`` keeps the extension a writer insists on (SB3 appends ``.zip``)."""
+    path = FsPath(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}", dir=path.parent)
+    os.close(fd)
+    try:
+        write(FsPath(tmp))
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+
+
+def write_text_atomically(path: FsPath, text: str) -> None:
+    write_atomically(path, lambda tmp: tmp.write_text(text))
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[list[int]]:
+    """SIGINT and SIGTERM are recorded, not acted on, inside the block (main thread only);
+    the list yielded holds what arrived."""
+    arrived: list[int] = []
+    if not _in_main_thread():
+        yield arrived
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, lambda signum, frame: arrived.append(signum))
+    try:
+        yield arrived
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Inside the block SIGTERM stops the run as Ctrl-C does (it then saves and exits)."""
+    if not _in_main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _in_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def prepare_new_run_dir(out: FsPath, overwrite: bool) -> None:
+    """Make ``out`` ready for a new run: refuse a file, a non-empty directory (unless
+    ``overwrite`` and it holds a run, which is then removed) and an unwritable place."""
+    if out.exists() and not out.is_dir():
+        raise ConfigFileError(f"--out {out} is a file, not a directory")
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise ConfigFileError(
+                f"--out {out} is not empty (a run is never overwritten: pass --overwrite to "
+                f"replace it, --resume {out} to continue it, or another --out)"
+            )
+        if not any((out / name).exists() for name in RUN_MARKERS):
+            raise ConfigFileError(f"--out {out} holds files but no run: not replacing it")
+        shutil.rmtree(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigFileError(f"--out {out}: {exc.strerror or exc}") from None
