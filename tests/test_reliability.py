@@ -88,9 +88,9 @@ def test_gymnasium_envs_run_in_sb3_subprocesses():
 
 
 def test_random_starts_project_onto_the_start_of_the_path():
-    """Seeds 50006, 50011, 50118, 50169 and 50191 once started a vessel on a later leg that
-    passes near the start (a global projection): it then chased a structure point kilometres
-    away and the reference's formation error was ~1 km. Every vessel must start near s = 0."""
+    """A global projection would start some vessels on a later leg that passes near the start
+    (seeds 50006, 50011, 50118, 50169 and 50191 draw such paths): the vessel would then chase a
+    structure point kilometres away. Every vessel must start near s = 0."""
     venv = FormationVectorEnv(200, scenario="random")
     venv.reset(seed=50000)
     theta = venv.sim.state.theta
@@ -113,8 +113,9 @@ print(hashlib.sha256(obs.tobytes()).hexdigest())
 @pytest.mark.slow
 def test_serial_and_threaded_kernels_share_a_cold_cache_across_processes(tmp_path):
     """Each process after the first loads the kernels from numba's disk cache. The serial and
-    parallel kernels once shared one cache file: the threaded kernel compiled first failed on
-    a cold cache, later the serial kernel crashed and the threaded one ran serially."""
+    parallel kernels need cache files of their own: sharing one, the threaded kernel compiled
+    first fails on a cold cache, then the serial kernel crashes and the threaded one runs
+    serially."""
     import os
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}

@@ -16,8 +16,8 @@ from typing import Any
 def renamed(fn: Callable, name: str, **replace_globals: Any) -> Callable:
     """A copy of ``fn`` under another name (and optionally other globals). numba names a cache
     file after the function's qualified name and line: two jits of one function (serial and
-    parallel) would share it and each load the other's machine code (seen: the threaded
-    kernel ran serially, and the serial one crashed, in the second process that used the
+    parallel) would share it and each load the other's machine code (the threaded kernel
+    then runs serially, and the serial one crashes, in the second process that uses the
     cache)."""
     fields = {"co_name": name}
     if sys.version_info >= (3, 11):  # code objects carry a qualified name since 3.11

@@ -589,8 +589,8 @@ _advance_parallel_body = njit(cache=True, parallel=True)(
 # argument, about 60 ns apiece) and cut the views here. The views are borrowed
 # (usv_envs.borrow): the inlined laws bind them thousands of times per call, and an atomic
 # reference count per binding took a third of the time. Borrowing happens here and not in
-# the body: inside a parallel body, numba's parfor pass dropped writes to borrowed arrays
-# that were not read again (seen: noise_pos).
+# the body: inside a parallel body, numba's parfor pass drops writes to borrowed arrays
+# that are not read again (noise_pos is one).
 def _advance_entry(
     n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, nseg, active, buf, work,
     n_vessels, max_segments,
