@@ -8,6 +8,8 @@ from usv_envs.envs import (
     USVFormationEnv,
     USVPathFollowingEnv,
 )
+from usv_envs.envs.scenario import PaperScenario, RandomScenario
+from usv_envs.envs.scenario_base import Scenario
 from usv_envs.envs.vector import FormationVectorEnv
 from usv_envs.formation_sim import FormationSim, SimConfig, default_offsets
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
@@ -27,7 +29,10 @@ __all__ = [
     "FormationParallelEnv",
     "FormationSim",
     "FormationVectorEnv",
+    "PaperScenario",
     "Path",
+    "RandomScenario",
+    "Scenario",
     "SeaParams",
     "SimConfig",
     "USVFormationEnv",

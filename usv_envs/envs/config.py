@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from usv_envs.envs.scenario_base import Scenario
 from usv_envs.params import MODEL_ERROR_SIDES, OFFSET_FRAMES, RD_SOURCES
 from usv_envs.paths import PATHS, Path, make_path
 
@@ -63,8 +64,8 @@ class EnvConfig:
     """
 
     n_vessels: int = _arg(3, "number of vessels; `usv_0` leads")
-    scenario: str = _arg(
-        "paper", "`paper` (fixed start and path) or `random` (drawn at each reset)"
+    scenario: Any = _arg(
+        "paper", "`paper` (fixed start and path), `random` (drawn at each reset) or a `Scenario`"
     )
     path: Any = _arg(
         "paper", "`paper`, `uturn`, `line`, waypoints `[(x, y), ...]` or a `Path` (paper scenario)"
@@ -127,7 +128,7 @@ class EnvConfig:
     def frame(self) -> str:
         if self.offset_frame is not None:
             return self.offset_frame
-        return "earth" if self.scenario == "paper" else "path"
+        return self.scenario_object.offset_frame(self)
 
     @property
     def steps_per_action(self) -> int:
@@ -151,7 +152,14 @@ class EnvConfig:
     def horizon(self) -> float:
         if self.episode_time is not None:
             return self.episode_time
-        return 500.0 if self.scenario == "paper" else 250.0
+        return self.scenario_object.episode_time(self)
+
+    @property
+    def scenario_object(self) -> Scenario:
+        """The :class:`Scenario` behind ``scenario`` (a built-in name or an instance)."""
+        from usv_envs.envs.scenario import scenario_of
+
+        return scenario_of(self)
 
     @property
     def cycles(self) -> int:
@@ -239,8 +247,8 @@ class EnvConfig:
         check.path("path")
 
     def _choices(self) -> list[tuple[str, Sequence[str]]]:
-        choices = [
-            ("scenario", SCENARIOS),
+        choices = [] if isinstance(self.scenario, Scenario) else [("scenario", SCENARIOS)]
+        choices += [
             ("sea_state", list(SEA_STATES)),
             ("model_error", MODEL_ERROR_SIDES),
             ("action_mode", ACTION_MODES),

@@ -16,13 +16,7 @@ from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_KEYS, INFO_VECTOR_SLICES
 from usv_envs.envs.inputs import checked_seed, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
-from usv_envs.envs.scenario import (
-    initial_path_parameters,
-    initial_state,
-    max_random_segments,
-    random_path,
-    sim_config,
-)
+from usv_envs.envs.scenario import reset_envs, scenario_of, sim_config
 from usv_envs.formation_sim import FormationSim
 
 TRAIL_LENGTH = 4000  # rendered trail, in env steps
@@ -159,7 +153,7 @@ class FormationParallelEnv(ParallelEnv):
         self.render_mode = cfg.render_mode
         self.max_cycles = cfg.cycles
         self._sim_config = sim_config(cfg)
-        segments = max_random_segments(cfg) if cfg.scenario == "random" else None
+        segments = scenario_of(cfg).max_segments(cfg)
         self.sim = FormationSim(self._sim_config, n_envs=1, max_segments=segments)
         self.features = Features(cfg, n_envs=1, backend=cfg.backend)
         self.observation_names = self.features.names
@@ -226,13 +220,7 @@ class FormationParallelEnv(ParallelEnv):
         rng = self.np_random
         self._rngs = [rng]
         cfg = self.cfg
-        if cfg.scenario == "random":
-            self.sim.set_path(0, random_path(cfg, rng))
-        eta0, nu0 = initial_state(cfg, self._sim_config, self.sim.paths[0], rng)
-        theta0 = initial_path_parameters(cfg, self._sim_config, self.sim.paths[0], eta0)
-        self.sim.reset(
-            [rng], eta0[None], nu0[None], theta0=None if theta0 is None else theta0[None]
-        )
+        reset_envs(self.sim, cfg, self._sim_config, [0], self._rngs)
         self.agents = list(self.possible_agents)
         self._cycle = 0
         self._pipeline.restart(slice(None))

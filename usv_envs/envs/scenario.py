@@ -1,4 +1,5 @@
-"""Scenarios of the formation envs: the fixed paper scenario and the random training one.
+"""The built-in scenarios of the formation envs, the fixed paper scenario and the random
+training one, and the construction and reset steps every env shares.
 
 Everything random is drawn from the generator passed in (the env's ``np_random``).
 """
@@ -6,44 +7,38 @@ Everything random is drawn from the generator passed in (the env's ``np_random``
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from usv_envs.envs.config import SEA_STATES, ConfigError, EnvConfig
-from usv_envs.formation_sim import PAPER_OFFSETS, SimConfig, default_offsets
-from usv_envs.paths import Path, make_path, waypoint_path
+from usv_envs.envs.scenario_base import Scenario
+from usv_envs.formation_sim import PAPER_OFFSETS, FormationSim, SimConfig, default_offsets
+from usv_envs.paths import Path, waypoint_path
 from usv_envs.scenarios import PAPER_NU0, build_config
 
 RANDOM_TAIL = 3000.0  # the last leg continues this far past the final waypoint [m]
 
 
-def formation_offsets(cfg: EnvConfig) -> tuple[tuple[float, float], ...]:
-    """The formation: ``cfg.formation`` if given, else a line abreast suited to the scenario.
+def scenario_of(cfg: EnvConfig) -> Scenario:
+    """The Scenario object of ``cfg.scenario`` (a built-in name or a user's instance)."""
+    return cfg.scenario if isinstance(cfg.scenario, Scenario) else BUILT_IN[cfg.scenario]
 
-    Paper: the paper's offsets for 3 vessels, otherwise 100 m spacing, narrowed so that the
-    outermost vessel starts well inside the corridor. Random (path frame):
-    spacing up to 40 m, narrowed so the outermost vessel stays inside the tightest turn.
-    """
-    if cfg.formation is not None:
-        return tuple((float(o[0]), float(o[1])) for o in cfg.formation)
-    ranks = max(1, math.ceil((cfg.n_vessels - 1) / 2))  # vessels on each side of the leader
-    if cfg.scenario == "paper":
-        if cfg.n_vessels == 3:
-            return PAPER_OFFSETS
-        # Every vessel starts at the path's start: the outermost must start inside the corridor.
-        corridor = math.inf if cfg.corridor is None else cfg.corridor
-        return default_offsets(cfg.n_vessels, min(100.0, 0.8 * corridor / ranks))
-    spacing = min(40.0, 0.6 * cfg.random_radius[0] / ranks)
-    return default_offsets(cfg.n_vessels, spacing)
+
+def formation_offsets(cfg: EnvConfig) -> tuple[tuple[float, float], ...]:
+    """The formation: ``cfg.formation`` if given, else the scenario's."""
+    offsets = cfg.formation if cfg.formation is not None else scenario_of(cfg).formation(cfg)
+    return tuple((float(o[0]), float(o[1])) for o in offsets)
 
 
 def sim_config(cfg: EnvConfig) -> SimConfig:
     """The simulated system of an env config."""
     calibration, enabled = SEA_STATES[cfg.sea_state]
-    path = make_path(cfg.path) if cfg.scenario == "paper" else random_path_template()
+    scenario = scenario_of(cfg)
+    path = scenario.path(cfg)
     offsets = formation_offsets(cfg)
     if cfg.frame == "path":
-        min_radius = cfg.random_radius[0] if cfg.scenario == "random" else _min_radius(path)
+        min_radius = scenario.tightest_radius(cfg, path)
         widest = max(abs(o[1]) for o in offsets)
         if widest >= min_radius:
             raise ConfigError(
@@ -70,19 +65,116 @@ def sim_config(cfg: EnvConfig) -> SimConfig:
     )
 
 
-def _min_radius(path: Path) -> float:
-    kappa = np.abs(path.segments[:, 5])
-    return float(1.0 / kappa.max()) if kappa.max() > 0 else math.inf
+def reset_envs(
+    sim: FormationSim,
+    cfg: EnvConfig,
+    sim_cfg: SimConfig,
+    envs: Sequence[int],
+    rngs: Sequence[np.random.Generator],
+) -> None:
+    """Reset sub-envs ``envs`` of ``sim`` as the scenario draws them, env ``envs[k]`` from
+    generator ``rngs[k]``: its path (if the scenario draws one), its vessels' states and path
+    parameters, then the simulation's own state (observers, filters, sea). One function for
+    the PettingZoo and the vector env, so both draw the same episodes from the same seeds."""
+    scenario = scenario_of(cfg)
+    n = cfg.n_vessels
+    eta0, nu0 = np.empty((len(envs), n, 3)), np.empty((len(envs), n, 3))
+    thetas = []
+    for k, b in enumerate(envs):
+        path = scenario.reset_path(cfg, rngs[k])
+        if path is not None:
+            sim.set_path(int(b), path)
+        path = sim.paths[b]
+        eta0[k], nu0[k] = scenario.initial_state(cfg, sim_cfg, path, rngs[k])
+        thetas.append(scenario.initial_path_parameters(cfg, sim_cfg, path, eta0[k]))
+    theta0 = None if any(t is None for t in thetas) else np.stack(thetas)
+    sim.reset(rngs, eta0, nu0, envs=[int(b) for b in envs], theta0=theta0)
 
 
-def random_path_template() -> Path:
-    """A placeholder path with room for the largest random path (replaced at each reset)."""
-    return waypoint_path([[0.0, 0.0], [1.0, 0.0]], tail=RANDOM_TAIL)
+class PaperScenario(Scenario):
+    """The paper's scenario (docs/model.md#paper-scenario): every vessel at the start of the
+    ``path`` argument with its heading and 10 m/s, earth-fixed line-abreast offsets, 500 s."""
+
+    name = "paper"
+
+    def formation(self, cfg: EnvConfig) -> tuple[tuple[float, float], ...]:
+        """The paper's offsets for 3 vessels, otherwise 100 m spacing, narrowed so that the
+        outermost vessel starts well inside the corridor (every vessel starts at the path's
+        start, so its cross-track error is its offset)."""
+        if cfg.n_vessels == 3:
+            return PAPER_OFFSETS
+        ranks = max(1, math.ceil((cfg.n_vessels - 1) / 2))  # vessels on each side
+        corridor = math.inf if cfg.corridor is None else cfg.corridor
+        return default_offsets(cfg.n_vessels, min(100.0, 0.8 * corridor / ranks))
+
+    def offset_frame(self, cfg: EnvConfig) -> str:
+        return "earth"
+
+    def episode_time(self, cfg: EnvConfig) -> float:
+        return 500.0
+
+    def initial_state(
+        self, cfg: EnvConfig, sim_cfg: SimConfig, path: Path, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        start = path.evaluate(0.0)
+        pose = [float(start["x"]), float(start["y"]), float(start["chi"])]
+        return np.tile(pose, (cfg.n_vessels, 1)), np.tile(PAPER_NU0, (cfg.n_vessels, 1))
 
 
-def max_random_segments(cfg: EnvConfig) -> int:
-    # each leg is a line, each corner an arc
-    return 2 * int(cfg.random_legs[1]) + 1
+class RandomScenario(Scenario):
+    """The training distribution: at each reset a waypoint path (legs, corner turns to either
+    side and radii in the ``random_*`` ranges) and each vessel near its own structure point,
+    scattered in position, heading and surge speed; path-frame offsets, 250 s."""
+
+    name = "random"
+
+    def path(self, cfg: EnvConfig) -> Path:
+        """A placeholder (every reset draws the episode's path)."""
+        return waypoint_path([[0.0, 0.0], [1.0, 0.0]], tail=RANDOM_TAIL)
+
+    def max_segments(self, cfg: EnvConfig) -> int:
+        return 2 * int(cfg.random_legs[1]) + 1  # each leg a line, each corner an arc
+
+    def formation(self, cfg: EnvConfig) -> tuple[tuple[float, float], ...]:
+        """Spacing up to 40 m, narrowed so the outermost vessel stays inside the tightest
+        turn."""
+        ranks = max(1, math.ceil((cfg.n_vessels - 1) / 2))
+        return default_offsets(cfg.n_vessels, min(40.0, 0.6 * cfg.random_radius[0] / ranks))
+
+    def tightest_radius(self, cfg: EnvConfig, path: Path) -> float:
+        return float(cfg.random_radius[0])
+
+    def reset_path(self, cfg: EnvConfig, rng: np.random.Generator) -> Path:
+        return random_path(cfg, rng)
+
+    def initial_state(
+        self, cfg: EnvConfig, sim_cfg: SimConfig, path: Path, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n = cfg.n_vessels
+        eta0 = np.empty((n, 3))
+        nu0 = np.zeros((n, 3))
+        for i, offset in enumerate(sim_cfg.offsets):
+            p = path.evaluate(0.0, offset, cfg.frame)
+            eta0[i, 0] = float(p["x"]) + rng.uniform(-1.0, 1.0) * cfg.random_position_spread
+            eta0[i, 1] = float(p["y"]) + rng.uniform(-1.0, 1.0) * cfg.random_position_spread
+            spread = math.radians(cfg.random_heading_spread)
+            eta0[i, 2] = float(p["chi"]) + rng.uniform(-spread, spread)
+            nu0[i, 0] = rng.uniform(*cfg.random_speed)
+        return eta0, nu0
+
+    def initial_path_parameters(
+        self, cfg: EnvConfig, sim_cfg: SimConfig, path: Path, eta0: np.ndarray
+    ) -> np.ndarray:
+        """Each vessel's projection onto its own offset path, searched only near s = 0 where
+        it was placed: a search over the whole path could pick a later leg that passes near
+        the start, and the vessel would chase a structure point kilometres away."""
+        window = 2.0 * cfg.random_position_spread + 50.0  # [m]
+        return np.array(
+            [
+                path.project(eta0[i, :2], offset, cfg.frame, s_range=(-window, window))
+                for i, offset in enumerate(sim_cfg.offsets)
+            ]
+        )
 
 
 def random_path(cfg: EnvConfig, rng: np.random.Generator) -> Path:
@@ -105,48 +197,4 @@ def random_path(cfg: EnvConfig, rng: np.random.Generator) -> Path:
     return waypoint_path(waypoints, radii, tail=RANDOM_TAIL, name="random")
 
 
-def initial_state(
-    cfg: EnvConfig, sim_cfg: SimConfig, path: Path, rng: np.random.Generator | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """(eta0, nu0), each (N, 3).
-
-    Paper: every vessel at the path start with its heading and 10 m/s
-    (docs/model.md#paper-scenario).
-    Random: each vessel near its own structure point at s = 0, scattered in position,
-    heading and surge speed.
-    """
-    n = cfg.n_vessels
-    start = path.evaluate(0.0)
-    if cfg.scenario == "paper":
-        eta0 = np.tile([float(start["x"]), float(start["y"]), float(start["chi"])], (n, 1))
-        return eta0, np.tile(PAPER_NU0, (n, 1))
-    assert rng is not None
-    eta0 = np.empty((n, 3))
-    nu0 = np.zeros((n, 3))
-    for i, offset in enumerate(sim_cfg.offsets):
-        p = path.evaluate(0.0, offset, cfg.frame)
-        eta0[i, 0] = float(p["x"]) + rng.uniform(-1.0, 1.0) * cfg.random_position_spread
-        eta0[i, 1] = float(p["y"]) + rng.uniform(-1.0, 1.0) * cfg.random_position_spread
-        spread = math.radians(cfg.random_heading_spread)
-        eta0[i, 2] = float(p["chi"]) + rng.uniform(-spread, spread)
-        nu0[i, 0] = rng.uniform(*cfg.random_speed)
-    return eta0, nu0
-
-
-def initial_path_parameters(
-    cfg: EnvConfig, sim_cfg: SimConfig, path: Path, eta0: np.ndarray
-) -> np.ndarray | None:
-    """theta0 (N,) for a random start: each vessel's projection onto its own offset path,
-    searched only near s = 0 where it was placed. A search over the whole path can pick a
-    later leg that passes near the start (about 1 reset in 100 did: a vessel then chased a
-    structure point kilometres away). None for the paper scenario (the default projection).
-    """
-    if cfg.scenario == "paper":
-        return None
-    window = 2.0 * cfg.random_position_spread + 50.0  # [m]
-    return np.array(
-        [
-            path.project(eta0[i, :2], offset, cfg.frame, s_range=(-window, window))
-            for i, offset in enumerate(sim_cfg.offsets)
-        ]
-    )
+BUILT_IN: dict[str, Scenario] = {"paper": PaperScenario(), "random": RandomScenario()}

@@ -14,13 +14,7 @@ from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.info import INFO_VECTOR_SLICES
 from usv_envs.envs.inputs import checked_seeds, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
-from usv_envs.envs.scenario import (
-    initial_path_parameters,
-    initial_state,
-    max_random_segments,
-    random_path,
-    sim_config,
-)
+from usv_envs.envs.scenario import reset_envs, scenario_of, sim_config
 from usv_envs.formation_sim import FormationSim
 
 MAX_ENVS = 1 << 20  # sub-envs
@@ -66,7 +60,7 @@ class FormationVectorEnv:
         self.n_vessels = cfg.n_vessels
         self.max_cycles = cfg.cycles
         self._sim_config = sim_config(cfg)
-        segments = max_random_segments(cfg) if cfg.scenario == "random" else None
+        segments = scenario_of(cfg).max_segments(cfg)
         self.sim = FormationSim(
             self._sim_config, n_envs=num_envs, max_segments=segments, num_threads=cfg.num_threads
         )
@@ -150,19 +144,8 @@ class FormationVectorEnv:
 
     # ------------------------------------------------------------------ helpers
     def _reset_envs(self, envs: np.ndarray) -> None:
-        cfg = self.cfg
-        eta0 = np.empty((len(envs), self.n_vessels, 3))
-        nu0 = np.empty((len(envs), self.n_vessels, 3))
-        theta0 = np.empty((len(envs), self.n_vessels)) if cfg.scenario == "random" else None
         rngs = [self._rngs[b] for b in envs]
-        for k, b in enumerate(envs):
-            if cfg.scenario == "random":
-                self.sim.set_path(int(b), random_path(cfg, rngs[k]))
-            path = self.sim.paths[b]
-            eta0[k], nu0[k] = initial_state(cfg, self._sim_config, path, rngs[k])
-            if theta0 is not None:
-                theta0[k] = initial_path_parameters(cfg, self._sim_config, path, eta0[k])
-        self.sim.reset(rngs, eta0, nu0, envs=[int(b) for b in envs], theta0=theta0)
+        reset_envs(self.sim, self.cfg, self._sim_config, envs, rngs)
         self._cycles[envs] = 0
         self._pipeline.restart(envs)
 

@@ -1,0 +1,59 @@
+"""The worked examples of docs/architecture.md run as written, and do what they say."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+import usv_envs
+from usv_envs import Scenario, formation_v0
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
+
+
+def _example(name: str) -> str:
+    text = DOC.read_text()
+    match = re.search(
+        rf"<!-- example:{name} -->\n```python\n(.*?)```\n<!-- /example -->", text, re.S
+    )
+    assert match, f"docs/architecture.md has no example '{name}'"
+    return match[1]
+
+
+def test_custom_scenario_example_runs(capsys):
+    namespace: dict = {"__name__": "example"}
+    exec(compile(_example("scenario"), str(DOC), "exec"), namespace)
+    env, venv = namespace["env"], namespace["venv"]
+    assert env.cfg.scenario.name == "harbour"
+    assert venv.num_envs == 8
+    assert "formation error after 250 s" in capsys.readouterr().out
+
+
+class Shifted(Scenario):
+    """The default scenario hooks with the vessels shifted 30 m to the side."""
+
+    def initial_state(self, cfg, sim_cfg, path, rng):
+        eta0, nu0 = super().initial_state(cfg, sim_cfg, path, rng)
+        eta0[:, 1] += 30.0 + rng.uniform(0.0, 1.0, cfg.n_vessels)
+        return eta0, nu0
+
+
+def test_a_custom_scenario_draws_the_same_episodes_in_every_env_kind():
+    single = formation_v0.parallel_env(scenario=Shifted(), path="uturn")
+    venv = usv_envs.FormationVectorEnv(3, scenario=Shifted(), path="uturn")
+    vobs, _ = venv.reset(seed=7)
+    obs, _ = single.reset(seed=8)  # sub-env 1 is seeded 7 + 1
+    np.testing.assert_array_equal(np.stack(list(obs.values())), vobs[1])
+    assert abs(single.sim.ctrl("y_e")[0, 0]) > 29.0  # the shift is what the vessels see
+    for _ in range(5):
+        obs, *_ = single.step({a: np.full(2, 0.1) for a in single.agents})
+        vobs, *_ = venv.step(np.full((3, 3, 2), 0.1))
+    np.testing.assert_array_equal(np.stack(list(obs.values())), vobs[1])
+
+
+def test_builtin_scenarios_are_scenario_objects():
+    for name, cls in (("paper", usv_envs.PaperScenario), ("random", usv_envs.RandomScenario)):
+        cfg = formation_v0.parallel_env(scenario=name).cfg
+        assert isinstance(cfg.scenario_object, cls) and cfg.scenario_object.name == name
