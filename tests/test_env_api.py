@@ -123,3 +123,39 @@ def test_diagnostics_off_passes_the_checkers(mode):
             check_env(env.unwrapped, skip_render_check=True)
         _, info = env.reset(seed=0)
         assert "termination_reason" in info
+
+
+@pytest.mark.parametrize("name", sorted(usv_envs.ENV_IDS))
+def test_namespaced_ids_declare_their_episode_limit(name):
+    for env_id in (f"usv_envs/{name}", name):
+        spec = gymnasium.spec(env_id)
+        assert spec.max_episode_steps == usv_envs.registration.MAX_EPISODE_STEPS
+    env = gymnasium.make(f"usv_envs/{name}", scenario="random", max_cycles=7)
+    env.reset(seed=0)
+    steps, truncated = 0, False
+    while not truncated:
+        *_, truncated, _ = env.step(env.action_space.sample())
+        steps += 1
+    assert steps == 7  # the env's own limit comes first
+    module_form = gymnasium.make(f"usv_envs:{name}")
+    assert module_form.spec.max_episode_steps == usv_envs.registration.MAX_EPISODE_STEPS
+
+
+def test_every_agent_has_its_own_space_objects():
+    env = formation_v0.parallel_env()
+    a0, a1 = env.action_space("usv_0"), env.action_space("usv_1")
+    assert a0 is env.action_space("usv_0") and a0 is not a1
+    assert env.observation_space("usv_0") is not env.observation_space("usv_1")
+    a1.seed(5)
+    before = a1.sample()
+    a0.seed(1)  # reseeding usv_0's space leaves usv_1's stream alone
+    a1.seed(5)
+    np.testing.assert_array_equal(a1.sample(), before)
+
+
+@pytest.mark.parametrize(("mode", "fps"), [("residual", 4), ("full", 10)])
+def test_render_fps_is_the_agent_rate(mode, fps):
+    assert formation_v0.parallel_env(action_mode=mode).metadata["render_fps"] == fps
+    env = gymnasium.make("usv_envs/USVFormation-v0", action_mode=mode)
+    assert env.metadata["render_fps"] == fps
+    assert formation_v0.parallel_env(action_mode=mode, decimation=1).metadata["render_fps"] == 20

@@ -20,6 +20,14 @@ from usv_envs.envs.scenario import reset_envs, scenario_of, sim_config
 from usv_envs.formation_sim import FormationSim
 
 TRAIL_LENGTH = 4000  # rendered trail, in env steps
+
+
+def render_fps(cfg: EnvConfig) -> float:
+    """Env steps per simulated second: 4 in residual mode, 10 in full mode by default."""
+    fps = 1.0 / cfg.agent_period
+    return round(fps) if abs(fps - round(fps)) < 1e-9 else fps
+
+
 _MASKED = np.ma.MaskedArray
 
 
@@ -142,7 +150,7 @@ class FormationParallelEnv(ParallelEnv):
     metadata = {
         "name": "usv_formation_v0",
         "render_modes": ["human", "rgb_array"],
-        "render_fps": 20,
+        "render_fps": 4,  # per instance: 1 / (dt decimation), see render_fps
         "is_parallelizable": True,
     }
     _fixed: Mapping[str, Any] = {}
@@ -150,6 +158,8 @@ class FormationParallelEnv(ParallelEnv):
     def __init__(self, **kwargs: Any) -> None:
         cfg = EnvConfig.from_kwargs(kwargs, fixed=self._fixed)
         self.cfg = cfg
+        # A rendered frame per env step: videos play in real time at the agent's rate.
+        self.metadata = {**type(self).metadata, "render_fps": render_fps(cfg)}
         self.render_mode = cfg.render_mode
         self.max_cycles = cfg.cycles
         self._sim_config = sim_config(cfg)
@@ -160,10 +170,15 @@ class FormationParallelEnv(ParallelEnv):
         n = cfg.n_vessels
         self.possible_agents = [f"usv_{i}" for i in range(n)]
         self.agents: list[str] = []
-        obs_box = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (self.features.obs_dim,), np.float32)
-        self._observation_spaces = {a: obs_box for a in self.possible_agents}
-        act_box = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self._action_spaces = {a: act_box for a in self.possible_agents}
+        # One space object per agent: seeding one agent's space leaves the others' alone.
+        obs_shape = (self.features.obs_dim,)
+        self._observation_spaces = {
+            a: spaces.Box(-OBS_LIMIT, OBS_LIMIT, obs_shape, np.float32)
+            for a in self.possible_agents
+        }
+        self._action_spaces = {
+            a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents
+        }
         self.observation_spaces = self._observation_spaces
         self.action_spaces = self._action_spaces
         self.state_space = spaces.Box(

@@ -71,11 +71,12 @@ class USVPathFollowingEnv(_ParallelBacked):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
 
     def __init__(self, **kwargs: Any) -> None:
         self.par = _SingleVessel(**kwargs)
         self.render_mode = self.par.render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.par.metadata["render_fps"]}
         self.observation_space = self.par.observation_space("usv_0")
         self.action_space = self.par.action_space("usv_0")
 
@@ -118,11 +119,12 @@ class USVFormationEnv(_ParallelBacked):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
 
     def __init__(self, **kwargs: Any) -> None:
         self.par = FormationParallelEnv(**kwargs)
         self.render_mode = self.par.render_mode
+        self.metadata = {**type(self).metadata, "render_fps": self.par.metadata["render_fps"]}
         self.agents = list(self.par.possible_agents)
         n = len(self.agents)
         dim = self.par.features.obs_dim
