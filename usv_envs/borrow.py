@@ -9,13 +9,18 @@ array it was made from; the kernels use it only inside the call that received th
 
 from __future__ import annotations
 
-from numba.core import cgutils, types
+from numba.core import cgutils, config, types
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import populate_array
 
 
+def _python_borrowed(arr):
+    """With NUMBA_DISABLE_JIT=1 the kernels run as Python: the array itself."""
+    return arr
+
+
 @intrinsic
-def borrowed(typingctx, arr):  # pragma: no cover - compiled
+def _compiled_borrowed(typingctx, arr):  # pragma: no cover - compiled
     """A view of ``arr`` (same data, shape, strides and type) that owns no reference."""
     sig = arr(arr)
 
@@ -30,6 +35,9 @@ def borrowed(typingctx, arr):  # pragma: no cover - compiled
         return dst._getvalue()
 
     return sig, codegen
+
+
+borrowed = _python_borrowed if config.DISABLE_JIT else _compiled_borrowed
 
 
 def borrowed_block(buf, offset, shape):

@@ -18,7 +18,7 @@ import ctypes
 
 import numpy as np
 from numba import types
-from numba.core import cgutils
+from numba.core import cgutils, config
 from numba.extending import intrinsic
 
 # Columns of an address row, in the order of numba's bit-generator data model.
@@ -26,17 +26,27 @@ ADDRESS_FIELDS = ("state_address", "state", "next_uint64", "next_uint32", "next_
 N_ADDRESS = len(ADDRESS_FIELDS)
 
 
+# With NUMBA_DISABLE_JIT=1 the kernels run as Python and find each Generator by its address.
+_BY_ADDRESS: dict[int, np.random.Generator] = {}
+
+
 def generator_addresses(rng: np.random.Generator) -> np.ndarray:
     """The (N_ADDRESS,) uint64 row of ``rng``'s bit generator (see ADDRESS_FIELDS)."""
     c = rng.bit_generator.ctypes
+    if config.DISABLE_JIT:
+        _BY_ADDRESS[c.state_address] = rng
     as_int = [ctypes.cast(f, ctypes.c_void_p).value for f in (c.next_uint64, c.next_uint32)]
     next_double = ctypes.cast(c.next_double, ctypes.c_void_p).value
     row = [c.state_address, c.state.value, *as_int, next_double, c.bit_generator.value]
     return np.array(row, dtype=np.uint64)
 
 
+def _python_generator_at(row: np.ndarray) -> np.random.Generator:
+    return _BY_ADDRESS[int(row[0])]
+
+
 @intrinsic
-def generator_at(typingctx, row):  # pragma: no cover - compiled
+def _compiled_generator_at(typingctx, row):  # pragma: no cover - compiled
     """The np.random.Generator whose bit generator has the address row ``row`` (uint64)."""
     gen_type = types.NumPyRandomGeneratorType("generator")
     bit_type = types.NumPyRandomBitGeneratorType("bit_generator")
@@ -65,6 +75,9 @@ def generator_at(typingctx, row):  # pragma: no cover - compiled
         return gen._getvalue()
 
     return sig, codegen
+
+
+generator_at = _python_generator_at if config.DISABLE_JIT else _compiled_generator_at
 
 
 class GeneratorTable:

@@ -1,0 +1,44 @@
+"""With NUMBA_DISABLE_JIT=1 the kernels run as plain Python (for debugging): the envs reset
+and step, and give the compiled numbers."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+SCRIPT = """
+import sys, numpy as np
+from usv_envs import FormationVectorEnv, formation_v0
+out = []
+for kw in ({}, {"scenario": "random", "action_mode": "full"}):
+    env = formation_v0.parallel_env(**kw)
+    env.reset(seed=0)
+    for k in range(20):
+        o, r, *_ = env.step({a: np.full(2, 0.1 * ((k % 3) - 1)) for a in env.agents})
+    out += [np.stack(list(o.values())).ravel(), np.array(list(r.values()))]
+for threads in (1, 2):
+    v = FormationVectorEnv(3, scenario="random", num_threads=threads, max_cycles=8)
+    v.reset(seed=1)
+    for _ in range(12):  # an auto-reset included
+        vo, vr, *_ = v.step(np.full((3, 3, 2), 0.2))
+    out += [vo.ravel(), vr.ravel()]
+np.save(sys.argv[1], np.concatenate(out))
+"""
+
+
+def _run(path, disable_jit: bool) -> np.ndarray:
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1" if disable_jit else "0"}
+    proc = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(path)], capture_output=True, text=True, env=env
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return np.load(path)
+
+
+def test_envs_run_as_plain_python_with_the_compiled_numbers(tmp_path):
+    compiled = _run(tmp_path / "jit.npy", disable_jit=False)
+    python = _run(tmp_path / "python.npy", disable_jit=True)
+    np.testing.assert_array_equal(python, compiled)
