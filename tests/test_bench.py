@@ -15,6 +15,7 @@ def test_bench_functions_run_and_report_positive_rates():
     assert pendulum is None or pendulum > 0
     mpe = bench.bench_mpe(20)
     assert mpe is None or mpe > 0
+    assert bench.bench_render(frames=2, warm_steps=3) > 0
     floor = bench.bench_floor(reps=1)
     assert floor["sea_normals"] > 0 and floor["plant_rk4"] > 0
     # 10 M vessel-steps/s of 5 physics steps each, on the host's cores
@@ -34,6 +35,7 @@ def test_bench_table_lists_every_measurement():
             "plant_rk4": 30.0,
             "budget_for_target": 40.0,
         },
+        "render_rgb_array_ms_per_frame": 4.25,
         "mpe2_env": "simple_spread_v3",
         "mpe2_simple_spread_steps_per_s": None,
         "pendulum_v1_steps_per_s": 6.0,
@@ -52,6 +54,7 @@ def test_bench_table_lists_every_measurement():
     assert "envs on 2 numba threads: env share | 12.5 % (8 vessel-steps/s)" in table
     assert "| floor: the sea's 12 unit normals, per vessel and physics step | 41.3 ns |" in table
     assert "| budget at 10 M vessel-steps/s, per vessel and physics step | 40.0 ns |" in table
+    assert "| rgb_array frame, 600 x 600 px, 3 vessels (median) | 4.2 ms |" in table
 
 
 @pytest.mark.train

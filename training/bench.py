@@ -8,6 +8,7 @@ Gymnasium Box costs about 18 us, more than the env step we measure). Rates:
   and auto-reset included) at several num_envs and n_vessels; and two lower bounds per
   vessel and physics step (the sea's normals, the bare plant's RK4) beside the budget the
   budget of 10 M vessel-steps/s leaves.
+* The time to draw one ``rgb_array`` frame.
 * MPE2 ``simple_spread_v3`` (parallel API) and Gymnasium ``Pendulum-v1``, when installed.
 * The env's share of wall time in SB3 PPO training with the shipped residual config.
 """
@@ -119,6 +120,27 @@ def bench_floor(reps: int = 7) -> dict[str, float]:
         "plant_rk4": 1e9 * per_step,
         "budget_for_target": 1e9 * (os.cpu_count() or 1) / (VECTOR_TARGET * physics_steps),
     }
+
+
+def bench_render(frames: int = 30, warm_steps: int = 400) -> float:
+    """Median milliseconds per ``rgb_array`` frame of a 3-vessel env whose trail holds
+    ``warm_steps`` steps (the frame is drawn after each step; the step is not timed)."""
+    from usv_envs import formation_v0
+
+    env = formation_v0.parallel_env(render_mode="rgb_array", max_cycles=10**9)
+    env.reset(seed=0)
+    zero = {a: np.zeros(2) for a in env.possible_agents}
+    for _ in range(warm_steps):
+        env.step(zero)
+    env.render()
+    times = []
+    for _ in range(frames):
+        env.step(zero)
+        start = time.perf_counter()
+        env.render()
+        times.append(time.perf_counter() - start)
+    env.close()
+    return 1e3 * float(np.median(times))
 
 
 def mpe_simple_spread() -> tuple[str, Any] | None:
@@ -251,6 +273,7 @@ def run(quick: bool, ppo: bool) -> dict[str, Any]:
             64, n_vessels, int(300_000 * scale)
         )
     result["vector_floor_ns_per_vessel_physics_step"] = bench_floor()
+    result["render_rgb_array_ms_per_frame"] = bench_render()
     mpe = bench_mpe(n)
     pendulum = bench_pendulum(n)
     found = mpe_simple_spread()
@@ -299,6 +322,9 @@ def format_table(r: dict[str, Any]) -> str:
             ("budget_for_target", f"budget at {VECTOR_TARGET / 1e6:.0f} M vessel-steps/s"),
         ):
             lines.append(f"| {label}, per vessel and physics step | {floor[key]:.1f} ns |")
+    if r.get("render_rgb_array_ms_per_frame") is not None:
+        ms = r["render_rgb_array_ms_per_frame"]
+        lines.append(f"| rgb_array frame, 600 x 600 px, 3 vessels (median) | {ms:.1f} ms |")
     mpe = f(r["mpe2_simple_spread_steps_per_s"])
     lines.append(f"| MPE2 {r.get('mpe2_env') or 'simple_spread'} (parallel) | {mpe} steps/s |")
     lines.append(f"| Gymnasium Pendulum-v1 | {f(r['pendulum_v1_steps_per_s'])} steps/s |")
