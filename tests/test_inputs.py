@@ -30,6 +30,8 @@ BAD_CONFIGS = [
     ({"random_position_spread": 1e9}, "random_position_spread", "<= 10000"),
     ({"random_leg_length": (300.0, 1e9)}, "random_leg_length", "<="),
     ({"random_legs": "35"}, "random_legs", "sequence of numbers"),
+    ({"random_legs": (3, 10**6)}, "random_legs", "<= 100"),
+    ({"residual_scale": np.array([0.2, 0.1, 0.3])}, "residual_scale", "pair"),
     ({"n_vessels": 10**6}, "n_vessels", "<= 256"),
     ({"n_vessels": True}, "n_vessels", "integer"),
     ({"residual_scale": "0.2"}, "residual_scale", "sequence of numbers"),
@@ -66,6 +68,10 @@ def test_numpy_scalars_are_accepted_like_python_numbers():
         corridor=np.float32(250.0),
     )  # fmt: skip
     assert numpy.cfg == plain.cfg
+    pair = formation_v0.parallel_env(residual_scale=np.array([0.5, 0.25]))
+    assert pair.cfg.residual_scales == (0.5, 0.25) and pair.cfg.residual_scale == (0.5, 0.25)
+    offsets = np.array([[0.0, 0.0], [0.0, 30.0], [0.0, -30.0]])
+    assert formation_v0.parallel_env(formation=offsets).cfg.formation == tuple(map(tuple, offsets))
     vector = FormationVectorEnv(np.int64(2), n_vessels=np.int32(2), max_cycles=np.int64(5))
     assert vector.cfg.n_vessels == 2 and vector.max_cycles == 5
 

@@ -36,7 +36,11 @@ _REPR.maxstring = _REPR.maxother = 80
 
 
 def _plain(value: Any) -> Any:
-    """numpy scalars as the Python numbers they stand for (``np.int64(3)`` is an int here)."""
+    """numpy scalars as the Python numbers they stand for (``np.int64(3)`` is an int here),
+    numpy arrays as (nested) tuples of them: a config compares, hashes and prints plainly."""
+    if isinstance(value, np.ndarray):
+        items = value.tolist()
+        return tuple(map(_tuples, items)) if isinstance(items, list) else items
     if isinstance(value, np.bool_):
         return bool(value)
     if isinstance(value, np.integer):
@@ -44,6 +48,10 @@ def _plain(value: Any) -> Any:
     if isinstance(value, np.floating):
         return float(value)
     return value
+
+
+def _tuples(value: Any) -> Any:
+    return tuple(map(_tuples, value)) if isinstance(value, list) else value
 
 
 def _arg(default: Any, doc: str) -> Any:
@@ -140,7 +148,7 @@ class EnvConfig:
     def residual_scales(self) -> tuple[float, float]:
         """(thrust, torque) residual fractions of the actuator limits."""
         scale = self.residual_scale
-        if isinstance(scale, list | tuple):
+        if isinstance(scale, Sequence | np.ndarray):
             return (float(scale[0]), float(scale[-1]))
         return (float(scale), float(scale))
 
@@ -233,7 +241,7 @@ class EnvConfig:
         check.integer("max_cycles", 1, optional=True)
         if self.dt > 1.0:
             check.fail("dt", "physics step above 1 s is too coarse for this vessel (0.05 s)")
-        check.interval("random_legs", 2, integer=True)
+        check.interval("random_legs", 2, 100, integer=True)
         check.interval("random_leg_length", 1.0)
         check.interval("random_turn", 0.0, 170.0)
         check.interval("random_radius", 1.0)
