@@ -23,7 +23,7 @@ def nominal():
     return run(_args("--seed", "1"))[1]["vessels"]
 
 
-def test_nominal_lands_on_the_spec_12b_row(nominal):
+def test_nominal_lands_on_the_sampled_control_row(nominal):
     # docs/model.md#sampled-control, H = 0.05: SS y_e 0.10-0.11 m (+/- 0.05 abs), kink max
     # 10.4 m (+/- 15 %),
     # formation 0.1 / 24.0 / 23.8 m (+/- 10 %), NDO ratios 0.04 / 0.15 / 0.09 (+/- 0.05 abs).
@@ -59,7 +59,7 @@ def test_no_disturbance_exact_model_has_no_steady_error():
         assert v["cross_track_max_kink"] == pytest.approx(11.1, rel=0.15)
 
 
-def test_printed_heading_law_fails_as_the_spec_says():
+def test_printed_heading_law_fails_as_documented():
     # docs/model.md#corrections, C10: with the exact model the printed law has no heading control.
     traj, _ = run(_args("--heading-law", "printed", "--model-error", "none", "--horizon", "150"))
     assert np.max(np.abs(traj.c("y_e"))) > 100.0
