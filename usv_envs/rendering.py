@@ -1,6 +1,6 @@
 """Rendering of the formation envs, drawn with Pillow (imported lazily).
 
-A frame is rasterised directly (about a millisecond or two for three vessels): the view
+A frame is rasterised directly (a few milliseconds for three vessels): the view
 follows the formation, with the base path dotted, each vessel's offset path dashed in its
 colour, its trail, its hull pointing along its heading, a cross at its structure point, a
 100 m grid, a scale bar and a one-line status. ``rgb_array`` returns uint8 H x W x 3 and works
