@@ -19,12 +19,10 @@ def save_normalization(venv, path: FsPath) -> None:
 
 
 def save_run_state(model, out: FsPath) -> None:
-    """model.zip and vecnormalize.pkl of a run, each written atomically, signals held."""
-    with signals_held() as arrived:
-        save_model(model, out / "model.zip")
-        save_normalization(model.get_vec_normalize_env(), out / "vecnormalize.pkl")
-    if arrived:
-        raise KeyboardInterrupt
+    """model.zip and vecnormalize.pkl of a run, each written atomically (the caller holds
+    SIGINT and SIGTERM around it: see ``training.run_files.signals_held``)."""
+    save_model(model, out / "model.zip")
+    save_normalization(model.get_vec_normalize_env(), out / "vecnormalize.pkl")
 
 
 class AtomicCheckpoints(BaseCallback):

@@ -28,7 +28,12 @@ from training.configs_io import (
     resolve_schedules,
     save_yaml,
 )
-from training.run_files import prepare_new_run_dir, sigterm_as_interrupt, write_text_atomically
+from training.run_files import (
+    prepare_new_run_dir,
+    signals_held,
+    sigterm_as_interrupt,
+    write_text_atomically,
+)
 
 ALGOS = ("ppo", "sac")
 MODES = ("residual", "full")
@@ -205,18 +210,20 @@ def train(args: argparse.Namespace) -> FsPath:
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - start
-    save_run_state(model, out)
-    log = {
-        "timesteps": int(model.num_timesteps),
-        "timesteps_this_call": int(model.num_timesteps - done_before),
-        "wall_time_s": round(wall, 1),
-        "interrupted": interrupted,
-    }
-    if args.learning_rate is not None:
-        log["learning_rate"] = args.learning_rate
-    if guard.failed:
-        log["diverged"] = True
-    save_yaml(out / "train_log.yaml", log, append=True)
+    with signals_held() as late:  # another Ctrl-C (or SIGTERM) waits for the saves
+        save_run_state(model, out)
+        log = {
+            "timesteps": int(model.num_timesteps),
+            "timesteps_this_call": int(model.num_timesteps - done_before),
+            "wall_time_s": round(wall, 1),
+            "interrupted": interrupted or bool(late),
+        }
+        if args.learning_rate is not None:
+            log["learning_rate"] = args.learning_rate
+        if guard.failed:
+            log["diverged"] = True
+        save_yaml(out / "train_log.yaml", log, append=True)
+    interrupted = interrupted or bool(late)
     if guard.failed:
         raise TrainingDiverged(
             f"stopped at {model.num_timesteps} vessel-steps: an update made the policy "
