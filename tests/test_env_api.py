@@ -159,3 +159,23 @@ def test_render_fps_is_the_agent_rate(mode, fps):
     env = gymnasium.make("usv_envs/USVFormation-v0", action_mode=mode)
     assert env.metadata["render_fps"] == fps
     assert formation_v0.parallel_env(action_mode=mode, decimation=1).metadata["render_fps"] == 20
+
+
+@pytest.mark.parametrize("diagnostics", [True, False])
+def test_infos_have_the_same_keys_after_reset_and_step(diagnostics):
+    env = formation_v0.parallel_env(scenario="random", diagnostics=diagnostics)
+    _, reset_infos = env.reset(seed=0)
+    _, _, _, _, step_infos = env.step({a: np.zeros(2) for a in env.agents})
+    for agent in env.possible_agents:
+        assert reset_infos[agent].keys() == step_infos[agent].keys()
+    if diagnostics:
+        assert all(reset_infos["usv_0"][f"reward_{t}"] == 0.0 for t in ("formation", "team"))
+    venv = usv_envs.FormationVectorEnv(2, scenario="random", diagnostics=diagnostics)
+    _, reset_vinfos = venv.reset(seed=0)
+    *_, step_vinfos = venv.step(np.zeros((2, 3, 2)))
+    assert reset_vinfos.keys() == step_vinfos.keys() - {"_final"}
+    for env_id in sorted(usv_envs.ENV_IDS):
+        genv = gymnasium.make(f"usv_envs/{env_id}", diagnostics=diagnostics)
+        _, reset_info = genv.reset(seed=0)
+        *_, step_info = genv.step(genv.action_space.sample())
+        assert reset_info.keys() == step_info.keys(), env_id

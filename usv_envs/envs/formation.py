@@ -130,7 +130,7 @@ class FormationParallelEnv(ParallelEnv):
     Per agent, after ``reset`` and every step (``usv_envs.envs.info`` lists them with units):
     ``time``, ``cross_track_error``, ``along_track_error``, ``formation_error``,
     ``heading_error``, ``speed``, ``control_energy``, the reward terms ``reward_<term>``
-    (after a step), the arrays ``tau``, ``tau_reference``, ``disturbance``,
+    (0 after a reset), the arrays ``tau``, ``tau_reference``, ``disturbance``,
     ``disturbance_estimate`` and ``external_disturbance``, and ``termination_reason`` and
     ``terminated_by``. With ``diagnostics=False`` only the last two: a training loop that
     logs nothing else saves the cost of gathering the rest (about 40 % of a step).

@@ -87,11 +87,11 @@ class InfoGatherer:
         """(scalars (B, N, K), their keys, vectors (B, N, N_RECORD + 2)).
 
         ``scalars`` is an internal buffer (valid until the next call; copy to keep it) whose
-        columns are ``keys``: INFO_KEYS, or INFO_SCALARS when ``terms`` is None (at reset).
-        ``vectors`` is a fresh copy of the records and the reference input, sliced by
-        INFO_VECTOR_SLICES.
+        columns are ``keys`` (INFO_KEYS). ``terms`` None (at reset) gives reward entries of
+        0, so that infos have the same keys after a reset as after a step. ``vectors`` is a
+        fresh copy of the records and the reference input, sliced by INFO_VECTOR_SLICES.
         """
-        n_terms = 0 if terms is None else len(REWARD_TERMS)
+        n_terms = len(REWARD_TERMS)
         terms = self._no_terms if terms is None else terms
         gather_info(
             state.time,
@@ -104,13 +104,13 @@ class InfoGatherer:
             self._buf,
             self._vec,
         )
-        return self.results(n_terms > 0)
+        return self.results()
 
     @property
     def buffers(self) -> tuple[np.ndarray, np.ndarray]:
         """(scalars, vectors): the buffers :func:`gather_info` fills (``out``, ``out_vec``)."""
         return self._buf, self._vec
 
-    def results(self, with_terms: bool = True) -> tuple[np.ndarray, tuple, np.ndarray]:
+    def results(self) -> tuple[np.ndarray, tuple, np.ndarray]:
         """What :meth:`gather` returns, from the buffers :func:`gather_info` last filled."""
-        return self._buf, INFO_KEYS if with_terms else INFO_SCALARS, self._vec.copy()
+        return self._buf, INFO_KEYS, self._vec.copy()

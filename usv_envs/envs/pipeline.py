@@ -152,8 +152,8 @@ class StepPipeline:
 
     def infos(self, after_step: bool = True) -> tuple[np.ndarray, tuple, np.ndarray]:
         """(scalars, keys, vectors) as :meth:`InfoGatherer.gather`: those the last
-        ``step(gather_info=True)`` filled, or (``after_step=False``) gathered now, without
-        reward entries (at reset)."""
+        ``step(gather_info=True)`` filled, or (``after_step=False``) gathered now, with
+        reward entries of 0 (at reset)."""
         if after_step:
             return self.info.results()
         return self.info.gather(self.sim.state, None)
