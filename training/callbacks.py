@@ -7,7 +7,7 @@ from pathlib import Path as FsPath
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from training.run_files import signals_held, write_atomically
+from training.run_files import saving, write_atomically
 
 
 def save_model(model, path: FsPath) -> None:
@@ -36,14 +36,12 @@ class AtomicCheckpoints(BaseCallback):
     def _on_step(self) -> bool:
         if self.n_calls % self.every == 0:
             steps = self.num_timesteps
-            with signals_held() as arrived:
+            with saving():
                 save_model(self.model, self.directory / f"model_{steps}_steps.zip")
                 venv = self.model.get_vec_normalize_env()
                 if venv is not None:
                     path = self.directory / f"model_vecnormalize_{steps}_steps.pkl"
                     save_normalization(venv, path)
-            if arrived:
-                raise KeyboardInterrupt
         return True
 
 
@@ -55,10 +53,8 @@ class SaveBest(BaseCallback):
         self.path = FsPath(path)
 
     def _on_step(self) -> bool:
-        with signals_held() as arrived:
+        with saving():
             save_model(self.model, self.path)
-        if arrived:
-            raise KeyboardInterrupt
         return True
 
 

@@ -60,6 +60,16 @@ def signals_held() -> Iterator[list[int]]:
 
 
 @contextlib.contextmanager
+def saving() -> Iterator[None]:
+    """A save that SIGINT and SIGTERM cannot cut short: a signal that arrives inside the block
+    interrupts (KeyboardInterrupt) after it, once the files are whole."""
+    with signals_held() as arrived:
+        yield
+    if arrived:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
     """Inside the block SIGTERM stops the run as Ctrl-C does (it then saves and exits)."""
     if not _in_main_thread():

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from usv_envs.envs.config import short_repr
+
 REAL_KINDS = "fiub"  # float, signed and unsigned integer, bool
 
 
@@ -44,7 +46,7 @@ def checked_seed(seed: Any) -> int | None:
     if seed is None:
         return None
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise ValueError(f"seed must be a non-negative integer or None, got {_name(seed)}")
+        raise ValueError(f"seed must be a non-negative integer or None, got {short_repr(seed)}")
     if seed < 0:
         raise ValueError(f"seed must be a non-negative integer or None, got {int(seed)}")
     return int(seed)
@@ -63,8 +65,3 @@ def checked_seeds(seed: Any, count: int) -> list[int | None]:
     if len(seed) != count:
         raise ValueError(f"need {count} seeds, got {len(seed)}")
     return [checked_seed(s) for s in seed]
-
-
-def _name(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else f"a {type(value).__name__}"

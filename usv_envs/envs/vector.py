@@ -49,7 +49,7 @@ class FormationVectorEnv:
         if not 1 <= num_envs <= MAX_ENVS:
             raise ConfigError(f"num_envs must be in [1, {MAX_ENVS}], got {num_envs}")
         if kwargs.get("render_mode") is not None:
-            raise ValueError("FormationVectorEnv does not render; use formation_v0.parallel_env")
+            raise ConfigError("FormationVectorEnv does not render; use formation_v0.parallel_env")
         cfg = EnvConfig.from_kwargs(kwargs)
         if num_envs * cfg.n_vessels > MAX_VESSELS:
             raise ConfigError(
