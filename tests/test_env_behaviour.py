@@ -10,7 +10,7 @@ import pytest
 
 from baselines.policies import EnvReferencePolicy
 from baselines.reproduce import add_arguments, run
-from usv_envs import formation_v0
+from usv_envs import TERMINATION_REASONS, formation_v0, termination_reason
 from usv_envs.dynamics import steady_surge_speed
 from usv_envs.envs.features import REWARD_TERMS
 
@@ -222,7 +222,7 @@ def test_diagnostics_off_changes_only_the_infos(mode):
     actions = np.random.default_rng(5).uniform(-1, 1, (400, 3, 2))
     _, info = lean.reset(seed=3)
     full.reset(seed=3)
-    assert info == {a: {"termination_reason": "", "terminated_by": ""} for a in lean.agents}
+    assert info == {a: {"termination_reason": 0, "terminated_by": -1} for a in lean.agents}
     reasons = set()
     for a in actions:
         step = {agent: a[i] for i, agent in enumerate(full.agents)}
@@ -239,7 +239,7 @@ def test_diagnostics_off_changes_only_the_infos(mode):
         if not full.agents:
             full.reset()
             lean.reset()
-    assert {"", "corridor"} <= reasons  # steps that went on and steps that terminated
+    assert {0, TERMINATION_REASONS.index("corridor")} <= reasons  # went on, and terminated
 
 
 def _reproduction(horizon):
@@ -275,8 +275,8 @@ def test_corridor_termination_reports_the_reason_and_vessel():
     # followers start 100 m off their paths: the first step ends the episode
     _, _, terms, truncs, infos = env.step({a: np.zeros(2) for a in env.agents})
     assert all(terms.values()) and not any(truncs.values())
-    assert infos["usv_0"]["termination_reason"] == "corridor"
-    assert infos["usv_0"]["terminated_by"] == "usv_1"
+    assert termination_reason(infos["usv_0"]["termination_reason"]) == "corridor"
+    assert infos["usv_0"]["terminated_by"] == 1
     assert infos["usv_0"]["reward_termination"] == -50.0
     assert env.agents == []
     with pytest.raises(RuntimeError, match="reset"):
@@ -291,7 +291,7 @@ def test_spin_out_is_a_termination():
         if terms["usv_0"] or truncs["usv_0"]:
             break
     assert terms["usv_0"]
-    assert infos["usv_0"]["termination_reason"] == "spin_out"
+    assert termination_reason(infos["usv_0"]["termination_reason"]) == "spin_out"
 
 
 def test_truncation_at_max_cycles():

@@ -154,7 +154,7 @@ def run_episode(
     policy: Policy, scenario: str, seed: int
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """One episode; returns its metrics and its logs (time, positions, errors)."""
-    from usv_envs import formation_v0
+    from usv_envs import formation_v0, termination_reason
 
     env = formation_v0.parallel_env(scenario=scenario, **policy.env_kwargs)
     if policy.reset is not None:
@@ -174,7 +174,7 @@ def run_episode(
         logs["u"].append(st.nu[0, :, 0].copy())
         if any(terms.values()):
             terminated = True
-            reason = infos["usv_0"]["termination_reason"]
+            reason = termination_reason(infos["usv_0"]["termination_reason"])
     arrays = {k: np.array(v) for k, v in logs.items()}
     t = arrays["time"]
     steady = t >= STEADY_START[scenario]

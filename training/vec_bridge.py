@@ -39,8 +39,8 @@ class SharedPolicyVecEnv(VecEnv):
         self._returns = np.zeros(num_envs * self.n_vessels)
         super().__init__(
             num_envs * self.n_vessels,
-            self.venv.single_observation_space,
-            self.venv.single_action_space,
+            self.venv.single_agent_observation_space,
+            self.venv.single_agent_action_space,
         )
 
     # ------------------------------------------------------------------ VecEnv API

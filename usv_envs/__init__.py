@@ -8,6 +8,8 @@ from usv_envs.envs import (
     USVFormationEnv,
     USVPathFollowingEnv,
 )
+from usv_envs.envs.agent_vector import AgentVectorEnv
+from usv_envs.envs.features import TERMINATION_REASONS, termination_reason
 from usv_envs.envs.scenario import PaperScenario, RandomScenario
 from usv_envs.envs.scenario_base import Scenario
 from usv_envs.envs.vector import FormationVectorEnv
@@ -23,6 +25,8 @@ register_envs()
 
 __all__ = [
     "ENV_IDS",
+    "TERMINATION_REASONS",
+    "AgentVectorEnv",
     "ConfigError",
     "ControllerParams",
     "EnvConfig",
@@ -46,6 +50,7 @@ __all__ = [
     "model_pair",
     "paper_path",
     "sea_params",
+    "termination_reason",
     "uturn_path",
     "waypoint_path",
 ]

@@ -33,7 +33,18 @@ PROGRESS_MIN, PROGRESS_MAX = -1.0, 1.0  # progress term: path-parameter rate / 8
 # Termination thresholds.
 SPIN_OUT_RATE = 1.5  # |r| above this is a spin-out [rad/s]
 OVERSPEED = 25.0  # |(u, v)| above this is a blow-up [m/s]
+# Names of the integer codes of info["termination_reason"] (0: the episode goes on).
 TERMINATION_REASONS = ("", "corridor", "spin_out", "overspeed", "non_finite")
+
+
+def termination_reason(code: int) -> str:
+    """The name of ``info["termination_reason"]`` code ``code`` ("" for 0, no termination)."""
+    if isinstance(code, bool) or not 0 <= int(code) < len(TERMINATION_REASONS):
+        raise ValueError(
+            f"termination reason codes are 0..{len(TERMINATION_REASONS) - 1}, got {code!r}"
+        )
+    return TERMINATION_REASONS[int(code)]
+
 
 REWARD_TERMS = (
     "cross_track",

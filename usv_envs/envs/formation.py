@@ -121,9 +121,10 @@ class FormationParallelEnv(ParallelEnv):
     Truncation after ``max_cycles`` env steps (default ``episode_time`` / agent period:
     500 s for paper, 250 s for random). Termination, for all agents at once, when a vessel
     leaves the ``corridor`` (|y_e| > corridor m; None disables), spins out (|r| > 1.5 rad/s),
-    exceeds 25 m/s or its state stops being finite; ``info["termination_reason"]`` says which
-    (``corridor``, ``spin_out``, ``overspeed``, ``non_finite``) and ``info["terminated_by"]``
-    names the vessel.
+    exceeds 25 m/s or its state stops being finite. ``info["termination_reason"]`` is an int
+    code into ``usv_envs.TERMINATION_REASONS`` (0 while running; 1 ``corridor``, 2
+    ``spin_out``, 3 ``overspeed``, 4 ``non_finite``; ``usv_envs.termination_reason(code)``
+    names it) and ``info["terminated_by"]`` the index of the vessel (-1 while running).
 
     ## Info
 
@@ -194,12 +195,16 @@ class FormationParallelEnv(ParallelEnv):
         self._actions_in_order = operator.itemgetter(*self.possible_agents)
         self._agent_set = frozenset(self.possible_agents)  # keys of a Mapping other than dict
         # Keys of a step's per-agent info dict, in the order _infos fills them.
-        self._info_keys = (*INFO_KEYS, *(key for key, _, _ in INFO_VECTOR_SLICES))
-        self._info_keys += ("termination_reason", "terminated_by")
+        self._scalar_keys = INFO_KEYS
+        self._vector_keys = tuple(key for key, _, _ in INFO_VECTOR_SLICES)
         self._vector_parts = operator.itemgetter(
             *(slice(lo, hi) for _, lo, hi in INFO_VECTOR_SLICES)
         )
-        self._no_end = {"termination_reason": "", "terminated_by": ""}  # lean info, copied
+        # numpy ints for the termination entries, made once (immutable, so shared):
+        # _codes[c] is code c, _by[i + 1] vessel i (-1: none)
+        self._codes = tuple(np.int64(c) for c in range(len(TERMINATION_REASONS)))
+        self._by = tuple(np.int64(i) for i in range(-1, n))
+        self._no_end = {"termination_reason": self._codes[0], "terminated_by": self._by[0]}
         # terminations / truncations templates, indexed by the flag (copied every step)
         self._flag_dicts = tuple(dict.fromkeys(self.possible_agents, f) for f in (False, True))
         self._trail: list[np.ndarray] = []
@@ -266,7 +271,7 @@ class FormationParallelEnv(ParallelEnv):
         obs = dict(zip(agents, obs_rows, strict=False))
         rewards = dict(zip(agents, self._rewards_row.tolist(), strict=False))
         if diagnostics:
-            infos = self._infos(TERMINATION_REASONS[code], self._vessel.item())
+            infos = self._infos(code, self._vessel.item())
         else:
             infos = self._lean_infos(code)
         # Copies of the all-False / all-True templates (a dict copy costs a quarter of a
@@ -355,20 +360,24 @@ class FormationParallelEnv(ParallelEnv):
         """Rows of a copy: editing a returned observation changes nothing here."""
         return dict(zip(self.possible_agents, self._obs.copy(), strict=False))  # N, N rows
 
-    def _infos(self, reason: str, by: int) -> dict[str, dict]:
-        """The per-agent info dicts of the step just taken (keys: ``_info_keys``)."""
-        tail = (reason, self.possible_agents[by] if by >= 0 else "")
-        parts, keys = self._vector_parts, self._info_keys
+    def _infos(self, code: int, by: int) -> dict[str, dict]:
+        """The per-agent info dicts of the step just taken, after a
+        step that ended with termination ``code`` caused by vessel ``by`` (-1: none)."""
+        scalar_keys, vector_keys, parts = self._scalar_keys, self._vector_keys, self._vector_parts
+        reason, vessel = self._codes[code], self._by[by + 1]
         infos = {}
-        # Each row is a list of floats; the per-agent arrays are views of this step's copy.
-        # N agents, N rows (see step), and every row has len(keys) entries by construction
+        # Iterating a row gives numpy scalars, which are copies (readers such as TorchRL's
+        # take their dtype); the per-agent arrays are views of this step's copy. N agents,
+        # N rows (see step), and every row has len(scalar_keys) entries by construction
         # (tested): no zip checks lengths, which would add a fifth to the cost of these dicts.
         for agent, row, vector in zip(
-            self.possible_agents, self._info_rows.tolist(), self._info_vectors.copy(), strict=False
+            self.possible_agents, self._info_rows, self._info_vectors.copy(), strict=False
         ):
-            row += parts(vector)
-            row += tail
-            infos[agent] = dict(zip(keys, row, strict=False))
+            info = dict(zip(scalar_keys, row, strict=False))
+            info.update(zip(vector_keys, parts(vector), strict=False))
+            info["termination_reason"] = reason
+            info["terminated_by"] = vessel
+            infos[agent] = info
         return infos
 
     def _lean_infos(self, code: int) -> dict[str, dict]:
@@ -377,20 +386,22 @@ class FormationParallelEnv(ParallelEnv):
         if code == 0:  # every step but the last: copies of one template
             no_end = self._no_end
             return {agent: no_end.copy() for agent in self.agents}
-        reason = TERMINATION_REASONS[code]
-        name = self.possible_agents[self._vessel.item()]
-        return {a: {"termination_reason": reason, "terminated_by": name} for a in self.agents}
+        end = {
+            "termination_reason": self._codes[code],
+            "terminated_by": self._by[self._vessel.item() + 1],
+        }
+        return {agent: end.copy() for agent in self.agents}
 
     def _reset_infos(self) -> dict[str, dict]:
-        """The info dicts after a reset: those of a step, without the reward entries."""
+        """The info dicts after a reset: those of a step (reward entries 0)."""
         scalars, keys, vectors = self._pipeline.infos(after_step=False)
-        vector_keys = [key for key, _, _ in INFO_VECTOR_SLICES]
         infos = {}
-        for i, agent in enumerate(self.possible_agents):
-            info = dict(zip(keys, scalars[0, i, : len(keys)].tolist(), strict=True))
-            info.update(zip(vector_keys, self._vector_parts(vectors[0, i]), strict=True))
-            info["termination_reason"] = ""
-            info["terminated_by"] = ""
+        for agent, row, vector in zip(
+            self.possible_agents, scalars[0].copy(), vectors[0], strict=True
+        ):
+            info = dict(zip(keys, row, strict=True))
+            info.update(zip(self._vector_keys, self._vector_parts(vector), strict=True))
+            info.update(self._no_end)
             infos[agent] = info
         return infos
 

@@ -142,10 +142,10 @@ class USVFormationEnv(_ParallelBacked):
             return info
         info["time"] = first["time"]
         for key in ("cross_track_error", "formation_error"):
-            info[f"mean_abs_{key}"] = float(np.mean([abs(infos[a][key]) for a in self.agents]))
+            info[f"mean_abs_{key}"] = np.mean([abs(infos[a][key]) for a in self.agents])
         for key in first:
             if key.startswith("reward_"):
-                info[key] = float(np.mean([infos[a][key] for a in self.agents]))
+                info[key] = np.mean([infos[a][key] for a in self.agents])
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
 
 from usv_envs.envs.config import ConfigError, EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
@@ -21,8 +22,16 @@ MAX_ENVS = 1 << 20  # sub-envs
 MAX_VESSELS = 1 << 22  # vessels in all sub-envs together (about 2 kB of state each)
 
 
-class FormationVectorEnv:
+class FormationVectorEnv(VectorEnv):
     """``num_envs`` formation envs (``usv_formation_v0`` semantics) in one batch.
+
+    A ``gymnasium.vector.VectorEnv`` whose sub-env is one formation: ``single_observation_space``
+    is ``Box(-10, 10, (n_vessels, obs_dim))`` and ``single_action_space``
+    ``Box(-1, 1, (n_vessels, 2))`` (one agent's: ``single_agent_observation_space``,
+    ``single_agent_action_space``). Rewards have one column per vessel, so wrappers that
+    expect one reward per sub-env need :class:`usv_envs.AgentVectorEnv`, which makes every
+    vessel a sub-env. Sub-envs reset in the step that ends them (Gymnasium's
+    ``AutoresetMode.SAME_STEP``, in ``metadata["autoreset_mode"]``).
 
     Arrays have leading axes (num_envs, n_vessels). ``reset(seed=s)`` seeds sub-env i with
     ``s + i``: sub-env i then behaves exactly like ``formation_v0.parallel_env(**kwargs)``
@@ -39,7 +48,7 @@ class FormationVectorEnv:
     nothing.
     """
 
-    metadata = {"name": "usv_formation_vector_v0"}
+    metadata = {"name": "usv_formation_vector_v0", "autoreset_mode": AutoresetMode.SAME_STEP}
     render_mode = None
 
     def __init__(self, num_envs: int, **kwargs: Any) -> None:
@@ -68,10 +77,14 @@ class FormationVectorEnv:
         self.observation_names = self.features.names
         self.obs_dim = self.features.obs_dim
         b, n = num_envs, cfg.n_vessels
-        self.single_observation_space = spaces.Box(
+        self.single_agent_observation_space = spaces.Box(
             -OBS_LIMIT, OBS_LIMIT, (self.obs_dim,), np.float32
         )
-        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.single_agent_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.single_observation_space = spaces.Box(
+            -OBS_LIMIT, OBS_LIMIT, (n, self.obs_dim), np.float32
+        )
+        self.single_action_space = spaces.Box(-1.0, 1.0, (n, 2), np.float32)
         self.observation_space = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (b, n, self.obs_dim), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (b, n, 2), np.float32)
         self._pipeline = StepPipeline(cfg, self.sim, self.features)
@@ -84,6 +97,8 @@ class FormationVectorEnv:
         self, seed: int | Sequence[int] | None = None, options: dict | None = None
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         seeds = checked_seeds(seed, self.num_envs)  # all checked before any generator changes
+        if seeds[0] is not None or self._np_random is None:  # VectorEnv.np_random: for users
+            self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
         for b, s in enumerate(seeds):
             if s is not None or self._rngs[b] is None:
                 self._rngs[b] = seeding.np_random(s)[0]
@@ -139,8 +154,22 @@ class FormationVectorEnv:
         self._obs = obs
         return obs.copy(), rewards, terminated, truncated, infos
 
-    def close(self) -> None:
-        pass
+    def reset_envs(self, envs: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Reset sub-envs ``envs`` now, each continuing its generator (as after an episode
+        end); returns a copy of every sub-env's current observation."""
+        if self._rngs[0] is None:
+            raise RuntimeError("call reset() before reset_envs()")
+        envs = np.unique(np.asarray(envs, dtype=np.int64))
+        if envs.size and not (0 <= envs[0] and envs[-1] < self.num_envs):
+            raise ValueError(
+                f"sub-env indices must be in [0, {self.num_envs}), got {envs.tolist()}"
+            )
+        self._reset_envs(envs)
+        self._obs[envs] = self._pipeline.observe()[envs]
+        return self._obs.copy()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        pass  # nothing held outside the arrays
 
     # ------------------------------------------------------------------ helpers
     def _reset_envs(self, envs: np.ndarray) -> None:

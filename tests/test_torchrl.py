@@ -1,0 +1,83 @@
+"""The batched TorchRL env: specs, equivalence with the parallel env, partial resets."""
+
+import importlib
+import sys
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchrl")
+
+from torchrl.envs.utils import check_env_specs  # noqa: E402
+
+from usv_envs import formation_v0  # noqa: E402
+from usv_envs.torchrl_env import FormationTorchRLEnv  # noqa: E402
+
+pytestmark = pytest.mark.train
+
+
+def test_specs_pass_torchrl_checker():
+    env = FormationTorchRLEnv(3, n_vessels=2, max_cycles=4)
+    check_env_specs(env, seed=0)
+    td = env.reset()
+    assert td["agents", "observation"].shape == (3, 2, env.vector_env.obs_dim)
+    assert td["state"].shape == (3, 2 * env.vector_env.obs_dim + 1)
+    assert env.full_action_spec["agents", "action"].shape == (3, 2, 2)
+
+
+def test_rollout_follows_the_parallel_env_across_episode_ends():
+    kwargs = {"scenario": "random", "max_cycles": 5, "corridor": 15.0}
+    env = FormationTorchRLEnv(2, **kwargs)
+    env.set_seed(11)
+    steps = env.rollout(13, break_when_any_done=False)
+    for i in range(2):
+        par = formation_v0.parallel_env(**kwargs)
+        obs, _ = par.reset(seed=11 + i)
+        for t in range(13):
+            np.testing.assert_array_equal(
+                steps["agents", "observation"][i, t].numpy(), np.stack(list(obs.values()))
+            )
+            state = steps["state"][i, t].numpy()
+            np.testing.assert_allclose(state, par.state(), rtol=0, atol=1e-7)
+            action = steps["agents", "action"][i, t].numpy()
+            obs, rewards, terms, truncs, _ = par.step(
+                {a: action[k] for k, a in enumerate(par.possible_agents)}
+            )
+            nxt = steps["next"][i, t]
+            np.testing.assert_array_equal(
+                nxt["agents", "observation"].numpy(), np.stack(list(obs.values()))
+            )
+            np.testing.assert_allclose(
+                nxt["agents", "reward"].numpy()[:, 0], list(rewards.values()), rtol=1e-6
+            )
+            assert bool(nxt["terminated"]) == any(terms.values())
+            assert bool(nxt["truncated"]) == any(truncs.values())
+            if not par.agents:
+                obs, _ = par.reset()
+
+
+def test_partial_reset_of_a_running_sub_env():
+    env = FormationTorchRLEnv(2, scenario="random", max_cycles=100)
+    env.set_seed(0)
+    td = env.reset()
+    td["agents", "action"] = torch.zeros(2, 3, 2)
+    td = env.step(td)
+    moved = td["next", "agents", "observation"].clone()
+    reset = env.reset(td["next"].clone().set("_reset", torch.tensor([[True], [False]])))
+    first = FormationTorchRLEnv(2, scenario="random", max_cycles=100)
+    first.set_seed(0)
+    start = first.reset()["agents", "observation"]
+    # sub-env 0 restarted (its generator carried on: not the first start), 1 kept moving
+    assert not torch.equal(reset["agents", "observation"][0], moved[0])
+    assert not torch.equal(reset["agents", "observation"][0], start[0])
+    assert torch.equal(reset["agents", "observation"][1], moved[1])
+    assert reset["state"][0, -1] == 0.0 and reset["state"][1, -1] > 0.0
+
+
+def test_missing_torchrl_is_one_clear_import_error(monkeypatch):
+    for name in ("torchrl", "torchrl.data", "torchrl.envs"):
+        monkeypatch.setitem(sys.modules, name, None)  # as if not installed
+    monkeypatch.delitem(sys.modules, "usv_envs.torchrl_env")
+    with pytest.raises(ImportError, match=r"usv_envs\[torchrl\]"):
+        importlib.import_module("usv_envs.torchrl_env")
