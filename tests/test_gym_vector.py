@@ -47,9 +47,7 @@ def test_agent_vector_env_is_the_formation_env_one_row_per_vessel():
         assert info["_final"].shape == (6,)
         if info["_final"].any():
             ended += 1
-            np.testing.assert_array_equal(
-                info["final_obs"], out_f[4]["final_obs"].reshape(6, -1)
-            )
+            np.testing.assert_array_equal(info["final_obs"], out_f[4]["final_obs"].reshape(6, -1))
             assert info["final_info"]["termination_reason"].shape == (6,)
     assert ended >= 2  # truncation at 7 steps, twice in 20
 

@@ -7,14 +7,12 @@ import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
-pytest.importorskip("torchrl")
+pytest.importorskip("torchrl", reason='needs the torchrl extra: pip install -e ".[torchrl]"')
 
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from usv_envs import formation_v0  # noqa: E402
 from usv_envs.torchrl_env import FormationTorchRLEnv  # noqa: E402
-
-pytestmark = pytest.mark.train
 
 
 def test_specs_pass_torchrl_checker():
@@ -79,5 +77,5 @@ def test_missing_torchrl_is_one_clear_import_error(monkeypatch):
     for name in ("torchrl", "torchrl.data", "torchrl.envs"):
         monkeypatch.setitem(sys.modules, name, None)  # as if not installed
     monkeypatch.delitem(sys.modules, "usv_envs.torchrl_env")
-    with pytest.raises(ImportError, match=r"usv_envs\[torchrl\]"):
+    with pytest.raises(ImportError, match=r"usv-envs\[torchrl\]"):
         importlib.import_module("usv_envs.torchrl_env")

@@ -9,7 +9,7 @@ from typing import Any
 from usv_envs.envs.config import short_repr
 
 SECTION_KEYS = {"n_envs", "env", "policy", "policy_kwargs", "normalize", "hyperparams"}
-RUN_KEYS = {"algo", "action_mode", "seed"}
+RUN_KEYS = {"algo", "action_mode", "seed", "framework", "num_env_runners"}  # a saved run
 NORMALIZE_KEYS = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon"}
 # Hyperparameters SB3 accepts as a schedule (a function of the remaining progress, 1 -> 0).
 SCHEDULE_KEYS = ("learning_rate", "clip_range")

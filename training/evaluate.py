@@ -103,10 +103,12 @@ def resolve_model_dir(spec: str) -> FsPath:
             raise FileNotFoundError(f"no pretrained model {name!r}; available: {available}")
         return path
     path = FsPath(spec)
-    if path.is_file() and path.suffix == ".zip":
+    if path.is_file() and path.suffix in (".zip", ".pt"):
         path = path.parent
-    if not (path / "model.zip").is_file():
-        raise FileNotFoundError(f"no model.zip in {path} (expected a run directory or a model.zip)")
+    if not any((path / name).is_file() for name in ("model.zip", "policy.pt")):
+        raise FileNotFoundError(
+            f"no model.zip or policy.pt in {path} (expected a run directory or a model.zip)"
+        )
     return path
 
 
@@ -118,6 +120,9 @@ def learned_policy(spec: str) -> Policy:
 
     run = resolve_model_dir(spec)
     cfg = load_run_config(run / "config.yaml", None)
+    name = spec if spec.startswith("pretrained:") else run.name
+    if cfg.get("framework") == "rllib":
+        return rllib_policy(run, cfg, name)
     from stable_baselines3 import PPO, SAC
 
     cls = {"ppo": PPO, "sac": SAC}[cfg["algo"]]
@@ -142,7 +147,30 @@ def learned_policy(spec: str) -> Policy:
         actions, _ = model.predict(x.astype(np.float32), deterministic=True)
         return {a: actions[i] for i, a in enumerate(env.agents)}
 
-    name = spec if spec.startswith("pretrained:") else run.name
+    return Policy(name, env_kwargs, act)
+
+
+def rllib_policy(run: FsPath, cfg: dict[str, Any], name: str) -> Policy:
+    """The deterministic actor (the Gaussian's mean) of an RLlib run's ``policy.pt``."""
+    import torch
+
+    from training.policy_net import load_actor
+
+    if not (run / "policy.pt").is_file():
+        raise FileNotFoundError(f"no policy.pt in {run} (an RLlib run that did not finish)")
+    actor, sizes = load_actor(run / "policy.pt")
+    env_kwargs = {k: v for k, v in cfg["env"].items() if k != "scenario"}
+
+    def act(env, obs):
+        x = np.stack([obs[a] for a in env.agents]).astype(np.float32)
+        if x.shape[1] != sizes["obs_dim"]:
+            raise ValueError(
+                f"policy expects observations of size {sizes['obs_dim']}, env gives {x.shape[1]}"
+            )
+        with torch.no_grad():
+            actions = actor(torch.from_numpy(x)).numpy()
+        return {a: actions[i] for i, a in enumerate(env.agents)}
+
     return Policy(name, env_kwargs, act)
 
 

@@ -1,4 +1,5 @@
-"""``usv-envs train``: SB3 PPO/SAC on the formation env with a shared policy over vessels.
+"""``usv-envs train``: SB3 PPO/SAC on the formation env with a shared policy over vessels
+(``--framework rllib``: MAPPO on Ray RLlib, :mod:`training.rllib_train`).
 
 Each run directory holds ``config.yaml`` (the resolved configuration), ``command.txt``,
 ``model.zip``, ``vecnormalize.pkl`` (observation/reward normalisation statistics),
@@ -12,6 +13,7 @@ with the last finite policy saved (exit status 1).
 from __future__ import annotations
 
 import argparse
+import importlib
 import shlex
 import sys
 import time
@@ -44,7 +46,19 @@ EVAL_SEED_BASE = 50_000
 TEST_SEED_BASE = 100
 
 
+FRAMEWORKS = {  # framework: (modules it imports, the extra that installs them)
+    "sb3": (("torch", "stable_baselines3"), "train"),
+    "rllib": (("torch", "ray.rllib"), "rllib"),
+}
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--framework",
+        choices=tuple(FRAMEWORKS),
+        default="sb3",
+        help="sb3 (default) or rllib (MAPPO: shared actor, centralised critic)",
+    )
     parser.add_argument("--algo", choices=ALGOS, default=None, help="default: ppo")
     parser.add_argument("--action-mode", choices=MODES, default=None, help="default: residual")
     parser.add_argument(
@@ -87,12 +101,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rllib = parser.add_argument_group("rllib")
+    rllib.add_argument(
+        "--num-env-runners",
+        type=int,
+        default=0,
+        help="Ray env-runner actors sampling in parallel (0: sample in the driver)",
+    )
+    rllib.add_argument(
+        "--address",
+        default=None,
+        help="join this Ray cluster (e.g. auto, or HOST:6379) instead of starting a local one",
+    )
 
 
 RESUME_FIXED = ("algo", "action_mode", "n_envs", "seed", "out", "config", "overwrite")
 
 
 def _check(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    if args.framework == "rllib":
+        _check_rllib(args, parser)
+    elif args.num_env_runners or args.address is not None:
+        parser.error("--num-env-runners and --address are for --framework rllib")
     for name in ("total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq", "threads"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1")
@@ -115,6 +145,29 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
     args.algo = args.algo or "ppo"
     args.action_mode = args.action_mode or "residual"
     args.seed = 0 if args.seed is None else args.seed
+
+
+def _check_rllib(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    if args.resume is not None:
+        parser.error("--resume continues SB3 runs; an RLlib run starts anew")
+    if args.algo not in (None, "ppo"):
+        parser.error("--framework rllib trains ppo (MAPPO) only")
+    if args.num_env_runners < 0:
+        parser.error("--num-env-runners must be >= 0")
+
+
+def missing_framework(framework: str) -> str | None:
+    """A one-line message if ``framework``'s packages are not installed, else None."""
+    modules, extra = FRAMEWORKS[framework]
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            return (
+                f"--framework {framework} needs {name.split('.')[0]}: "
+                f'pip install -e ".[{extra}]" (or pip install "usv-envs[{extra}]")'
+            )
+    return None
 
 
 def make_vec_envs(run_cfg: dict[str, Any], seed: int, n_envs: int | None = None):
@@ -151,6 +204,12 @@ class TrainingDiverged(RuntimeError):
 def train(args: argparse.Namespace) -> FsPath:
     """Run (or resume) training; returns the run directory."""
     import torch
+
+    torch.set_num_threads(args.threads)
+    if args.framework == "rllib":
+        from training.rllib_train import train_rllib
+
+        return train_rllib(args, _new_run_config(args))
     from stable_baselines3.common.callbacks import EvalCallback
 
     from training.callbacks import (
@@ -161,7 +220,6 @@ def train(args: argparse.Namespace) -> FsPath:
         save_run_state,
     )
 
-    torch.set_num_threads(args.threads)
     if args.resume is not None:
         out = args.resume
         run_cfg = load_run_config(out / "config.yaml", None)
@@ -303,6 +361,10 @@ def _has_progress_bar() -> bool:
 
 def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     _check(args, parser)
+    missing = missing_framework(args.framework)
+    if missing is not None:
+        print(f"usv-envs train: {missing}", file=sys.stderr)
+        return 2
     try:
         train(args)
     except ConfigFileError as exc:

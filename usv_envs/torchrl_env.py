@@ -25,7 +25,7 @@ try:
     from torchrl.envs import EnvBase
 except ImportError as error:  # pragma: no cover - depends on the installed extras
     raise ImportError(
-        'usv_envs.torchrl_env needs TorchRL: pip install "usv_envs[torchrl]"'
+        'usv_envs.torchrl_env needs TorchRL: pip install "usv-envs[torchrl]"'
     ) from error
 
 from usv_envs.envs.features import OBS_LIMIT

@@ -1,0 +1,157 @@
+"""``usv-envs train --framework rllib``: MAPPO (PPO, a shared actor, a centralised critic) on
+Ray RLlib, locally or on a Ray cluster (``--address``).
+
+The run takes its environment, network sizes and PPO hyperparameters from the same config
+section as the SB3 run (``training/configs/ppo.yaml``), so the two compare at equal settings:
+one update per ``n_steps x n_envs`` env steps (``n_vessels`` vessel-steps each), minibatches
+of ``batch_size`` vessel-steps, ``n_epochs`` passes. The run directory holds ``config.yaml``
+(``framework: rllib``), ``command.txt``, ``train_log.yaml`` (one entry per iteration),
+``checkpoint/`` (RLlib's, of the last iteration; ``checkpoints/iter_K/`` every
+``--checkpoint-freq`` vessel-steps) and ``policy.pt`` (the actor alone, which
+``usv-envs evaluate --policy RUN_DIR`` loads without Ray).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shlex
+import sys
+import time
+from pathlib import Path as FsPath
+from typing import Any
+
+from training.configs_io import ConfigFileError, save_yaml
+from training.run_files import (
+    prepare_new_run_dir,
+    signals_held,
+    sigterm_as_interrupt,
+    write_text_atomically,
+)
+
+POLICY = "shared"  # every vessel maps to one module: parameter sharing
+
+
+def train_rllib(args: argparse.Namespace, run_cfg: dict[str, Any]) -> FsPath:
+    """Train until ``args.total_timesteps`` vessel-steps; returns the run directory."""
+    import ray
+
+    out = args.out or FsPath("runs") / f"rllib_ppo_{args.action_mode}_{args.seed}"
+    prepare_new_run_dir(out, args.overwrite)
+    run_cfg = {**run_cfg, "framework": "rllib", "num_env_runners": args.num_env_runners}
+    save_yaml(out / "config.yaml", run_cfg)
+    command = shlex.join(["usv-envs", "train", *sys.argv[2:]]) + "\n"
+    write_text_atomically(out / "command.txt", command)
+    started_here = args.address is None
+    if started_here:
+        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(address=args.address, log_to_driver=False)
+    try:
+        algo = _build(run_cfg, args)
+        _loop(algo, out, args)
+        algo.stop()
+    finally:
+        if started_here:
+            ray.shutdown()
+    return out
+
+
+def _build(run_cfg: dict[str, Any], args: argparse.Namespace):
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    from training.rllib_env import FormationMultiAgentEnv
+    from training.rllib_module import CentralCriticModule
+
+    hp = run_cfg["hyperparams"]
+    if isinstance(hp["learning_rate"], str):
+        raise ConfigFileError("--framework rllib takes a constant learning rate, not lin_X")
+    env_config = {
+        **run_cfg["env"],
+        "gamma": hp["gamma"],
+        "normalize_reward": bool(run_cfg["normalize"].get("norm_reward", True)),
+    }
+    probe = FormationMultiAgentEnv(env_config)
+    n_vessels = len(probe.possible_agents)
+    n_envs = int(run_cfg["n_envs"])
+    runners = args.num_env_runners
+    model = {
+        "obs_dim": probe.obs_dim,
+        "hidden": list(run_cfg.get("policy_kwargs", {}).get("net_arch", [64, 64])),
+        "log_std_init": run_cfg.get("policy_kwargs", {}).get("log_std_init", 0.0),
+    }
+    module = RLModuleSpec(module_class=CentralCriticModule, model_config=model)
+    config = (
+        PPOConfig()
+        .environment(FormationMultiAgentEnv, env_config=env_config)
+        .framework("torch")
+        .env_runners(
+            num_env_runners=runners,
+            num_envs_per_env_runner=math.ceil(n_envs / max(runners, 1)),
+        )
+        .multi_agent(policies={POLICY}, policy_mapping_fn=_shared)
+        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={POLICY: module}))
+        .training(
+            train_batch_size_per_learner=hp["n_steps"] * n_envs,  # env steps
+            minibatch_size=max(1, hp["batch_size"] // n_vessels),  # env steps of N vessels
+            num_epochs=hp["n_epochs"],
+            lr=hp["learning_rate"],
+            gamma=hp["gamma"],
+            lambda_=hp["gae_lambda"],
+            clip_param=hp["clip_range"],
+            entropy_coeff=hp.get("ent_coef", 0.0),
+            grad_clip=hp.get("max_grad_norm", 0.5),
+            vf_clip_param=math.inf,  # rewards are normalised; SB3 does not clip values either
+        )
+        .debugging(seed=int(run_cfg["seed"]))
+    )
+    return config.build_algo()
+
+
+def _shared(agent_id: Any, *args: Any, **kwargs: Any) -> str:
+    return POLICY
+
+
+def _loop(algo, out: FsPath, args: argparse.Namespace) -> None:
+    from training.policy_net import save_actor
+
+    done, next_checkpoint, iteration = 0, args.checkpoint_freq, 0
+    start = time.perf_counter()
+    interrupted = False
+    try:
+        with sigterm_as_interrupt():
+            while done < args.total_timesteps:
+                result = algo.train()
+                iteration += 1
+                runners = result["env_runners"]
+                done = int(runners["num_module_steps_sampled_lifetime"][POLICY])
+                entry = {
+                    "iteration": iteration,
+                    "timesteps": done,
+                    "wall_time_s": round(time.perf_counter() - start, 2),
+                    "episode_return_mean": _number(runners.get("episode_return_mean")),
+                }
+                save_yaml(out / "train_log.yaml", entry, append=True)
+                if done >= next_checkpoint:
+                    algo.save_to_path(str((out / "checkpoints" / f"iter_{iteration}").resolve()))
+                    next_checkpoint += args.checkpoint_freq
+    except KeyboardInterrupt:
+        interrupted = True
+    with signals_held():  # another Ctrl-C waits for the saves
+        algo.save_to_path(str((out / "checkpoint").resolve()))
+        module = algo.get_module(POLICY)
+        save_actor(out / "policy.pt", module.actor, module.obs_dim, module.model_config["hidden"])
+    what = "interrupted; saved" if interrupted else "saved"
+    wall = time.perf_counter() - start
+    print(f"{what} {out / 'policy.pt'} after {done} vessel-steps ({wall:.0f} s)")
+
+
+def _number(value: Any) -> float | None:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return None
+    return round(value, 4) if math.isfinite(value) else None
