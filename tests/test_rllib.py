@@ -60,6 +60,15 @@ def test_two_iterations_on_one_env_runner_then_evaluate(cli, tmp_path):
     assert result.returncode == 0, result.stderr
     metrics = json.loads((tmp_path / "eval" / "results.json").read_text())
     assert np.isfinite(metrics["summary"]["cross_track_rms"])
+    checkpoint = out / "checkpoints" / "iter_1"
+    result = cli(
+        "evaluate", "--policy", str(checkpoint), "--episodes", "1", "--no-plots",
+        "--out", str(tmp_path / "eval1"),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "eval1" / "results.json").read_text())["policy"] == (
+        "run/checkpoints/iter_1/policy"
+    )
 
 
 @pytest.mark.train

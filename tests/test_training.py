@@ -111,7 +111,7 @@ def test_cli_smoke_trains(tmp_path, cli, algo, mode):
     [
         (["train", "--algo", "dqn"], "invalid choice"),
         (["train", "--resume", "/nonexistent/run"], "no model.zip"),
-        (["evaluate", "--policy", "/nonexistent/model.zip"], "no model.zip"),
+        (["evaluate", "--policy", "/nonexistent/model.zip"], "model.zip does not exist"),
         (["evaluate", "--policy", "pretrained:nope"], "no pretrained model 'nope'"),
         (["evaluate", "--seeds", "1,x"], "comma-separated integers"),
         (["train", "--learning-rate", "fast"], "'lin_<positive number>'"),

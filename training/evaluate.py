@@ -3,8 +3,9 @@
 Policies: ``reference`` (the paper's controller), ``reference-sync`` (with the coordination
 gain k_s = 0.05 1/s, docs/model.md#formation-and-coordination), ``no-observer``, ``zero``
 (no input), ``random``
-(uniform full-mode actions), a saved SB3 run (``PATH`` to a run directory or model.zip) or
-``pretrained:NAME`` (``training/pretrained/NAME``). Writes ``results.json``, ``results.md``
+(uniform full-mode actions), a saved run (``PATH`` to an SB3 or RLlib run directory or one
+of its checkpoints, :mod:`training.policies`) or ``pretrained:NAME``
+(``training/pretrained/NAME``). Writes ``results.json``, ``results.md``
 and comparison plots (tracks and errors against the reference) into ``--out``.
 
 Metrics per episode, averaged over vessels (SI units): ``cross_track_rms`` and
@@ -32,7 +33,6 @@ from baselines.metrics import finite_or_none
 from training.configs_io import one_line
 from training.train import TEST_SEED_BASE
 
-PRETRAINED_DIR = FsPath(__file__).parent / "pretrained"
 SCRIPTED = ("reference", "reference-sync", "no-observer", "zero", "random")
 STEADY_START = {"paper": 200.0, "random": 50.0}
 KINK_WINDOW = 400.0  # [m]
@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy",
         default="reference",
-        help=f"one of {', '.join(SCRIPTED)}, a run directory / model.zip, or pretrained:NAME",
+        help=f"one of {', '.join(SCRIPTED)}, a run directory or checkpoint, or pretrained:NAME",
     )
     parser.add_argument("--scenario", choices=("paper", "random"), default="random")
     parser.add_argument(
@@ -90,92 +90,12 @@ def scripted_policy(name: str) -> Policy:
     return Policy(name, {"action_mode": "full"}, act, reset)
 
 
-def resolve_model_dir(spec: str) -> FsPath:
-    if spec.startswith("pretrained:"):
-        name = spec.split(":", 1)[1]
-        path = PRETRAINED_DIR / name
-        if not (path / "model.zip").is_file():
-            available = (
-                sorted(p.name for p in PRETRAINED_DIR.iterdir() if (p / "model.zip").is_file())
-                if PRETRAINED_DIR.is_dir()
-                else []
-            )
-            raise FileNotFoundError(f"no pretrained model {name!r}; available: {available}")
-        return path
-    path = FsPath(spec)
-    if path.is_file() and path.suffix in (".zip", ".pt"):
-        path = path.parent
-    if not any((path / name).is_file() for name in ("model.zip", "policy.pt")):
-        raise FileNotFoundError(
-            f"no model.zip or policy.pt in {path} (expected a run directory or a model.zip)"
-        )
-    return path
-
-
-def learned_policy(spec: str) -> Policy:
-    """A policy from a run directory (model.zip, vecnormalize.pkl, config.yaml)."""
-    import pickle
-
-    from training.configs_io import load_run_config
-
-    run = resolve_model_dir(spec)
-    cfg = load_run_config(run / "config.yaml", None)
-    name = spec if spec.startswith("pretrained:") else run.name
-    if cfg.get("framework") == "rllib":
-        return rllib_policy(run, cfg, name)
-    from stable_baselines3 import PPO, SAC
-
-    cls = {"ppo": PPO, "sac": SAC}[cfg["algo"]]
-    model = cls.load(run / "model.zip", device="cpu")
-    obs_rms = None
-    if (run / "vecnormalize.pkl").is_file():
-        with open(run / "vecnormalize.pkl", "rb") as fh:
-            vn = pickle.load(fh)
-        obs_rms = (vn.obs_rms, vn.epsilon, vn.clip_obs) if vn.norm_obs else None
-    env_kwargs = {k: v for k, v in cfg["env"].items() if k != "scenario"}
-    expected = model.observation_space.shape
-
-    def act(env, obs):
-        x = np.stack([obs[a] for a in env.agents]).astype(np.float64)
-        if x.shape[1:] != expected:
-            raise ValueError(
-                f"model expects observations of shape {expected}, env gives {x.shape[1:]}"
-            )
-        if obs_rms is not None:
-            rms, eps, clip = obs_rms
-            x = np.clip((x - rms.mean) / np.sqrt(rms.var + eps), -clip, clip)
-        actions, _ = model.predict(x.astype(np.float32), deterministic=True)
-        return {a: actions[i] for i, a in enumerate(env.agents)}
-
-    return Policy(name, env_kwargs, act)
-
-
-def rllib_policy(run: FsPath, cfg: dict[str, Any], name: str) -> Policy:
-    """The deterministic actor (the Gaussian's mean) of an RLlib run's ``policy.pt``."""
-    import torch
-
-    from training.policy_net import load_actor
-
-    if not (run / "policy.pt").is_file():
-        raise FileNotFoundError(f"no policy.pt in {run} (an RLlib run that did not finish)")
-    actor, sizes = load_actor(run / "policy.pt")
-    env_kwargs = {k: v for k, v in cfg["env"].items() if k != "scenario"}
-
-    def act(env, obs):
-        x = np.stack([obs[a] for a in env.agents]).astype(np.float32)
-        if x.shape[1] != sizes["obs_dim"]:
-            raise ValueError(
-                f"policy expects observations of size {sizes['obs_dim']}, env gives {x.shape[1]}"
-            )
-        with torch.no_grad():
-            actions = actor(torch.from_numpy(x)).numpy()
-        return {a: actions[i] for i, a in enumerate(env.agents)}
-
-    return Policy(name, env_kwargs, act)
-
-
 def make_policy(spec: str) -> Policy:
-    return scripted_policy(spec) if spec in SCRIPTED else learned_policy(spec)
+    if spec in SCRIPTED:
+        return scripted_policy(spec)
+    from training.policies import learned_policy
+
+    return Policy(*learned_policy(spec))
 
 
 def run_episode(

@@ -25,6 +25,7 @@ from typing import Any
 from training.configs_io import ConfigFileError, save_yaml
 from training.run_files import (
     prepare_new_run_dir,
+    saving,
     signals_held,
     sigterm_as_interrupt,
     write_text_atomically,
@@ -116,8 +117,6 @@ def _shared(agent_id: Any, *args: Any, **kwargs: Any) -> str:
 
 
 def _loop(algo, out: FsPath, args: argparse.Namespace) -> None:
-    from training.policy_net import save_actor
-
     done, next_checkpoint, iteration = 0, args.checkpoint_freq, 0
     start = time.perf_counter()
     interrupted = False
@@ -136,17 +135,28 @@ def _loop(algo, out: FsPath, args: argparse.Namespace) -> None:
                 }
                 save_yaml(out / "train_log.yaml", entry, append=True)
                 if done >= next_checkpoint:
-                    algo.save_to_path(str((out / "checkpoints" / f"iter_{iteration}").resolve()))
+                    with saving():
+                        _save(algo, out / "checkpoints" / f"iter_{iteration}", out)
                     next_checkpoint += args.checkpoint_freq
     except KeyboardInterrupt:
         interrupted = True
     with signals_held():  # another Ctrl-C waits for the saves
-        algo.save_to_path(str((out / "checkpoint").resolve()))
-        module = algo.get_module(POLICY)
-        save_actor(out / "policy.pt", module.actor, module.obs_dim, module.model_config["hidden"])
+        _save(algo, out / "checkpoint", out)
     what = "interrupted; saved" if interrupted else "saved"
     wall = time.perf_counter() - start
     print(f"{what} {out / 'policy.pt'} after {done} vessel-steps ({wall:.0f} s)")
+
+
+def _save(algo, checkpoint: FsPath, policy_dir: FsPath) -> None:
+    """RLlib's checkpoint into ``checkpoint``, the actor as ``policy.pt`` into it and into
+    ``policy_dir`` (evaluate loads either)."""
+    from training.policy_net import save_actor
+
+    algo.save_to_path(str(checkpoint.resolve()))
+    module = algo.get_module(POLICY)
+    hidden = module.model_config["hidden"]
+    for where in (checkpoint, policy_dir):
+        save_actor(where / "policy.pt", module.actor, module.obs_dim, hidden)
 
 
 def _number(value: Any) -> float | None:
