@@ -12,7 +12,11 @@ nav:
   - Environments: environment.md
   - Model: model.md
   - Reproduction: reproduction.md
-  - Training: training.md
+  - Training:
+      - SB3 and evaluation: training.md
+      - RLlib: rllib.md
+      - TorchRL and BenchMARL: torchrl.md
+      - rl-zoo3: rl-zoo3.md
   - Performance: performance.md
   - Architecture: architecture.md
   - Failure modes: failure-modes.md

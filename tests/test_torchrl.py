@@ -79,3 +79,10 @@ def test_missing_torchrl_is_one_clear_import_error(monkeypatch):
     monkeypatch.delitem(sys.modules, "usv_envs.torchrl_env")
     with pytest.raises(ImportError, match=r"usv-envs\[torchrl\]"):
         importlib.import_module("usv_envs.torchrl_env")
+
+
+def test_throughput_benchmark_runs():
+    from training.bench_frameworks import bench_torchrl
+
+    result = bench_torchrl(4, blocks=1, calls=2)
+    assert result["torchrl_env_vessel_steps_per_s"] > 0 and result["ratio"] > 0

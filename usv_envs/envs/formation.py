@@ -266,10 +266,10 @@ class FormationParallelEnv(ParallelEnv):
         truncated = (not terminated) and self._cycle >= self.max_cycles
         agents = self.agents  # agents leave together: live = possible
         # Every zip in the step pairs the N agents with N rows of the (N, ...) buffers, so
-        # none checks lengths: a strict zip over a numpy array costs about 0.5 us (its
-        # iterator's exhaustion is an exception), over a list about 0.15 us.
-        obs = dict(zip(agents, obs_rows, strict=False))
-        rewards = dict(zip(agents, self._rewards_row.tolist(), strict=False))
+        # none checks lengths, and none takes a keyword: zip(strict=...) takes zip's keyword
+        # path, about 0.15 us a call (pyproject.toml exempts this file from ruff's B905).
+        obs = dict(zip(agents, obs_rows))
+        rewards = dict(zip(agents, self._rewards_row.tolist()))
         if diagnostics:
             infos = self._infos(code, self._vessel.item())
         else:
@@ -358,7 +358,7 @@ class FormationParallelEnv(ParallelEnv):
 
     def _obs_dict(self) -> dict[str, np.ndarray]:
         """Rows of a copy: editing a returned observation changes nothing here."""
-        return dict(zip(self.possible_agents, self._obs.copy(), strict=False))  # N, N rows
+        return dict(zip(self.possible_agents, self._obs.copy()))  # N, N rows
 
     def _infos(self, code: int, by: int) -> dict[str, dict]:
         """The per-agent info dicts of the step just taken, after a
@@ -369,12 +369,12 @@ class FormationParallelEnv(ParallelEnv):
         # Iterating a row gives numpy scalars, which are copies (readers such as TorchRL's
         # take their dtype); the per-agent arrays are views of this step's copy. N agents,
         # N rows (see step), and every row has len(scalar_keys) entries by construction
-        # (tested): no zip checks lengths, which would add a fifth to the cost of these dicts.
+        # (tested): no zip checks lengths or takes a keyword (see step).
         for agent, row, vector in zip(
-            self.possible_agents, self._info_rows, self._info_vectors.copy(), strict=False
+            self.possible_agents, self._info_rows, self._info_vectors.copy()
         ):
-            info = dict(zip(scalar_keys, row, strict=False))
-            info.update(zip(vector_keys, parts(vector), strict=False))
+            info = dict(zip(scalar_keys, row))
+            info.update(zip(vector_keys, parts(vector)))
             info["termination_reason"] = reason
             info["terminated_by"] = vessel
             infos[agent] = info
