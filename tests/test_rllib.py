@@ -36,7 +36,7 @@ TINY = {
 }
 
 
-@pytest.mark.train
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_RLLIB, reason='needs the rllib extra: pip install -e ".[rllib]"')
 def test_two_iterations_on_one_env_runner_then_evaluate(cli, tmp_path):
     config = tmp_path / "tiny.yaml"
@@ -71,8 +71,6 @@ def test_two_iterations_on_one_env_runner_then_evaluate(cli, tmp_path):
     )
 
 
-@pytest.mark.train
-@pytest.mark.skipif(not HAS_RLLIB, reason='needs the rllib extra: pip install -e ".[rllib]"')
 def test_policy_file_is_the_trained_actor(tmp_path):
     torch = pytest.importorskip("torch")
     from training.policy_net import load_actor, mlp, save_actor

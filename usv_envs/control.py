@@ -58,7 +58,7 @@ def _clip(value: float, limit: float) -> float:
     return min(max(value, -limit), limit)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def reference_control(
     m: VesselParams,
     g: ControllerParams,

@@ -20,7 +20,6 @@ import numpy as np
 from numba import njit, prange
 from scipy.linalg import expm
 
-from usv_envs.jit_variants import renamed
 from usv_envs.rng_handle import generator_at
 
 CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
@@ -170,42 +169,48 @@ def fill_standard_normal(rng, out):  # pragma: no cover - compiled
         flat[k] = rng.standard_normal()
 
 
-def _refill_noise_body(
-    generators, envs, noise, noise_pos, noise_end, chunk, n_steps
-):  # pragma: no cover - compiled
-    """Make n_steps unread noise rows ready for each env b in ``envs``.
+def _compiled_refill(parallel: bool):
+    """:func:`refill_noise`, compiled threaded (``parallel``) or serially from one source
+    (numba's disk cache keys a function by its name, code and closure: the closure's
+    ``parallel`` keeps the two apart)."""
 
-    noise (B, rows, ...) float64 holds env b's unread rows in [noise_pos[b], noise_end[b]);
-    they move to the front and whole chunks of ``chunk`` rows of standard normals, drawn from
-    the generator of address row generators[b] (usv_envs.rng_handle), follow until at least
-    n_steps rows are unread; then noise_pos[b] = 0. The buffer must hold the result (at most
-    n_steps + chunk - 1 rows). The numbers drawn are numpy's ``standard_normal``, bit for
-    bit: one call for k chunks draws what k calls of one chunk would.
-    """
-    for c in prange(envs.shape[0]):  # each env its own generator: envs may go to other threads
-        b = envs[c]
-        pos, end = noise_pos[b], noise_end[b]
-        left = end - pos
-        chunks = -(-(n_steps - left) // chunk)
-        new_end = left + chunks * chunk
-        flat = noise[b].reshape(-1)
-        width = flat.shape[0] // noise.shape[1]  # numbers per row
-        for k in range(left * width):  # forward copy: the source lies ahead
-            flat[k] = flat[pos * width + k]
-        rng = generator_at(generators[b])
-        for k in range(left * width, new_end * width):
-            flat[k] = rng.standard_normal()
-        noise_pos[b] = 0
-        noise_end[b] = new_end
+    def refill(
+        generators, envs, noise, noise_pos, noise_end, chunk, n_steps
+    ):  # pragma: no cover - compiled
+        """Make n_steps unread noise rows ready for each env b in ``envs``.
+
+        noise (B, rows, ...) float64 holds env b's unread rows in [noise_pos[b], noise_end[b]);
+        they move to the front and whole chunks of ``chunk`` rows of standard normals, drawn from
+        the generator of address row generators[b] (usv_envs.rng_handle), follow until at least
+        n_steps rows are unread; then noise_pos[b] = 0. The buffer must hold the result (at most
+        n_steps + chunk - 1 rows). The numbers drawn are numpy's ``standard_normal``, bit for
+        bit: one call for k chunks draws what k calls of one chunk would.
+        """
+        _ = parallel  # read here, so that it is part of the closure (see above)
+        for c in prange(envs.shape[0]):  # each env its own generator: envs may go to other threads
+            b = envs[c]
+            pos, end = noise_pos[b], noise_end[b]
+            left = end - pos
+            chunks = -(-(n_steps - left) // chunk)
+            new_end = left + chunks * chunk
+            flat = noise[b].reshape(-1)
+            width = flat.shape[0] // noise.shape[1]  # numbers per row
+            for k in range(left * width):  # forward copy: the source lies ahead
+                flat[k] = flat[pos * width + k]
+            rng = generator_at(generators[b])
+            for k in range(left * width, new_end * width):
+                flat[k] = rng.standard_normal()
+            noise_pos[b] = 0
+            noise_end[b] = new_end
+
+    return njit(cache=True, parallel=parallel)(refill)
 
 
-refill_noise = njit(cache=True)(renamed(_refill_noise_body, "refill_noise"))
+refill_noise = _compiled_refill(False)
 # The same on numba's threads, one env per iteration: for a threaded step of many envs,
 # where a serial refill took a fifth of the step. Each env's generator must be its own
 # object (no two rows of ``envs`` may share a bit generator).
-refill_noise_parallel = njit(cache=True, parallel=True)(
-    renamed(_refill_noise_body, "refill_noise_parallel")
-)
+refill_noise_parallel = _compiled_refill(True)
 
 
 def simulate_sea(

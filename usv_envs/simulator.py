@@ -35,7 +35,6 @@ from usv_envs.borrow import borrowed, borrowed_block
 from usv_envs.control import N_CTRL, C, initial_filter_states, reference_control
 from usv_envs.dynamics import body_acceleration
 from usv_envs.guidance import path_parameter_rate_body
-from usv_envs.jit_variants import renamed
 from usv_envs.observer import lumped_disturbance, observer_estimate, observer_rate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import (
@@ -413,174 +412,189 @@ def _derivative(
     )
 
 
-def _advance_body(
-    n_steps,
-    dt,
-    plant,
-    model,
-    g,
-    sea_p,
-    use_reference,
-    tau_offset,
-    noise,
-    noise_pos,
-    nseg,
-    active,
-    st_eta,
-    st_nu,
-    st_mu,
-    st_theta,
-    st_filt,
-    st_sea,
-    st_time,
-    st_energy,
-    ctrl,
-    kin,
-    record,
-    seg,
-    offsets,
-    work_y,
-    work_k,
-    work_te,
-):  # pragma: no cover - compiled
-    n_envs, n = st_eta.shape[0], st_eta.shape[1]
-    frame = g.offset_frame
-    for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
-        if not active[b]:
-            continue
-        seg_b = seg[b]  # one view per env and call
-        y0 = work_y[b, 0]  # RK4 start state (N_DYN)
-        yt = work_y[b, 1]  # stage state
-        k = work_k[b]  # (4, N_DYN) stage derivatives
-        te = work_te[b]  # (3, 3) sea forces at t, t + dt/2, t + dt [N, N, N m]
-        for r in range(3):
-            for j in range(3):
-                te[r, j] = 0.0
-        if use_reference:
-            # The residual of this call is known: re-evaluate with it (u_dot prediction).
-            _evaluate_env(
-                b,
-                model,
-                g,
-                st_eta,
-                st_nu,
-                st_mu,
-                st_theta,
-                st_filt,
-                seg,
-                nseg,
-                offsets,
-                ctrl,
-                kin,
-                tau_offset,
-                True,
-            )
-        for step in range(n_steps):
-            last = step == n_steps - 1
-            for i in range(n):
-                ox, oy = offsets[b, i, 0], offsets[b, i, 1]
-                tau_u = tau_offset[b, i, 0]
-                tau_r = tau_offset[b, i, 1]
-                if use_reference:
-                    tau_u += ctrl[b, i, 0]
-                    tau_r += ctrl[b, i, 1]
-                tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
-                tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
-                st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
-                # Sea at t, t + dt/2, t + dt.
-                _sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
-                y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
-                y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
-                y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
-                y0[9] = st_theta[b, i]
-                # Classical RK4; stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and
-                # sees the sea sample at t, t + dt/2, t + dt/2, t + dt. Stage 0 is at the
-                # current state, whose geometry the last controller evaluation left in kin.
-                for stage in range(4):
-                    if stage == 0:
-                        for j in range(N_DYN):
-                            yt[j] = y0[j]
-                        cp, sp = kin[b, i, 0], kin[b, i, 1]
-                        x_d, y_d = kin[b, i, 2], kin[b, i, 3]
-                        cd, sd, sf = kin[b, i, 4], kin[b, i, 5], kin[b, i, 6]
-                    else:
-                        c = 0.5 * dt if stage < 3 else dt
-                        for j in range(N_DYN):
-                            yt[j] = y0[j] + c * k[stage - 1, j]
-                        cp, sp = _rotated(kin[b, i, 0], kin[b, i, 1], c * k[stage - 1, 2], yt[2])
-                        x_d, y_d, cd, sd, sf = offset_path_tangent(
-                            seg_b, nseg[b], yt[9], ox, oy, frame
+def _compiled_body(parallel: bool):
+    """The body of :func:`advance` over envs, compiled threaded (``parallel``: ``prange``
+    spreads the envs over numba's threads) or serially (``prange`` is a plain range).
+
+    One source for both: ``parallel`` is a variable of the closure, and numba's disk cache
+    keys a function by its qualified name, its code and its closure's contents, so the two
+    compilations keep apart in the cache.
+    """
+
+    def body(
+        n_steps,
+        dt,
+        plant,
+        model,
+        g,
+        sea_p,
+        use_reference,
+        tau_offset,
+        noise,
+        noise_pos,
+        nseg,
+        active,
+        st_eta,
+        st_nu,
+        st_mu,
+        st_theta,
+        st_filt,
+        st_sea,
+        st_time,
+        st_energy,
+        ctrl,
+        kin,
+        record,
+        seg,
+        offsets,
+        work_y,
+        work_k,
+        work_te,
+    ):  # pragma: no cover - compiled
+        _ = parallel  # read here, so that it is part of the closure (see above)
+        n_envs, n = st_eta.shape[0], st_eta.shape[1]
+        frame = g.offset_frame
+        for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
+            if not active[b]:
+                continue
+            seg_b = seg[b]  # one view per env and call
+            y0 = work_y[b, 0]  # RK4 start state (N_DYN)
+            yt = work_y[b, 1]  # stage state
+            k = work_k[b]  # (4, N_DYN) stage derivatives
+            te = work_te[b]  # (3, 3) sea forces at t, t + dt/2, t + dt [N, N, N m]
+            for r in range(3):
+                for j in range(3):
+                    te[r, j] = 0.0
+            if use_reference:
+                # The residual of this call is known: re-evaluate with it (u_dot prediction).
+                _evaluate_env(
+                    b,
+                    model,
+                    g,
+                    st_eta,
+                    st_nu,
+                    st_mu,
+                    st_theta,
+                    st_filt,
+                    seg,
+                    nseg,
+                    offsets,
+                    ctrl,
+                    kin,
+                    tau_offset,
+                    True,
+                )
+            for step in range(n_steps):
+                last = step == n_steps - 1
+                for i in range(n):
+                    ox, oy = offsets[b, i, 0], offsets[b, i, 1]
+                    tau_u = tau_offset[b, i, 0]
+                    tau_r = tau_offset[b, i, 1]
+                    if use_reference:
+                        tau_u += ctrl[b, i, 0]
+                        tau_r += ctrl[b, i, 1]
+                    tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
+                    tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
+                    st_energy[b, i] += dt * (
+                        (tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2
+                    )
+                    # Sea at t, t + dt/2, t + dt.
+                    _sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
+                    y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
+                    y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
+                    y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
+                    y0[9] = st_theta[b, i]
+                    # Classical RK4; stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2,
+                    # 1) and sees the sea sample at t, t + dt/2, t + dt/2, t + dt. Stage 0 is
+                    # at the current state, whose geometry the last controller evaluation left
+                    # in kin.
+                    for stage in range(4):
+                        if stage == 0:
+                            for j in range(N_DYN):
+                                yt[j] = y0[j]
+                            cp, sp = kin[b, i, 0], kin[b, i, 1]
+                            x_d, y_d = kin[b, i, 2], kin[b, i, 3]
+                            cd, sd, sf = kin[b, i, 4], kin[b, i, 5], kin[b, i, 6]
+                        else:
+                            c = 0.5 * dt if stage < 3 else dt
+                            for j in range(N_DYN):
+                                yt[j] = y0[j] + c * k[stage - 1, j]
+                            cp, sp = _rotated(
+                                kin[b, i, 0], kin[b, i, 1], c * k[stage - 1, 2], yt[2]
+                            )
+                            x_d, y_d, cd, sd, sf = offset_path_tangent(
+                                seg_b, nseg[b], yt[9], ox, oy, frame
+                            )
+                        row = (stage + 1) // 2
+                        _derivative(
+                            plant,
+                            model,
+                            g,
+                            yt,
+                            cp,
+                            sp,
+                            x_d,
+                            y_d,
+                            cd,
+                            sd,
+                            sf,
+                            tau_u,
+                            tau_r,
+                            te[row, 0],
+                            te[row, 1],
+                            te[row, 2],
+                            k,
+                            stage,
                         )
-                    row = (stage + 1) // 2
-                    _derivative(
-                        plant,
-                        model,
-                        g,
-                        yt,
-                        cp,
-                        sp,
-                        x_d,
-                        y_d,
-                        cd,
-                        sd,
-                        sf,
-                        tau_u,
-                        tau_r,
-                        te[row, 0],
-                        te[row, 1],
-                        te[row, 2],
-                        k,
-                        stage,
-                    )
-                if last:  # records of the call's last physics step, at its start
-                    record[b, i, 0] = tau_u
-                    record[b, i, 1] = tau_r
-                    l0, l1, l2 = lumped_disturbance(
-                        model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
-                    )
-                    record[b, i, 2], record[b, i, 3], record[b, i, 4] = l0, l1, l2
-                    e0, e1, e2 = observer_estimate(
-                        model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5]
-                    )
-                    record[b, i, 5], record[b, i, 6], record[b, i, 7] = e0, e1, e2
-                    for j in range(3):
-                        record[b, i, 8 + j] = te[0, j]
-                for j in range(N_DYN):
-                    y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
-                st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
-                st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2] = y0[3], y0[4], y0[5]
-                st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2] = y0[6], y0[7], y0[8]
-                st_theta[b, i] = y0[9]
-                # The controller's own filter states use the derivative held over the step.
-                st_filt[b, i, 0] += dt * ctrl[b, i, 2]
-                st_filt[b, i, 1] += dt * ctrl[b, i, 3]
-            st_time[b] += dt
-            _evaluate_env(
-                b,
-                model,
-                g,
-                st_eta,
-                st_nu,
-                st_mu,
-                st_theta,
-                st_filt,
-                seg,
-                nseg,
-                offsets,
-                ctrl,
-                kin,
-                tau_offset,
-                use_reference,
-            )
-        _formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
-        if sea_p.enabled:
-            noise_pos[b] += n_steps
+                    if last:  # records of the call's last physics step, at its start
+                        record[b, i, 0] = tau_u
+                        record[b, i, 1] = tau_r
+                        l0, l1, l2 = lumped_disturbance(
+                            model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
+                        )
+                        record[b, i, 2], record[b, i, 3], record[b, i, 4] = l0, l1, l2
+                        e0, e1, e2 = observer_estimate(
+                            model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5]
+                        )
+                        record[b, i, 5], record[b, i, 6], record[b, i, 7] = e0, e1, e2
+                        for j in range(3):
+                            record[b, i, 8 + j] = te[0, j]
+                    for j in range(N_DYN):
+                        y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
+                    st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
+                    st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2] = y0[3], y0[4], y0[5]
+                    st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2] = y0[6], y0[7], y0[8]
+                    st_theta[b, i] = y0[9]
+                    # The controller's own filter states use the derivative held over the step.
+                    st_filt[b, i, 0] += dt * ctrl[b, i, 2]
+                    st_filt[b, i, 1] += dt * ctrl[b, i, 3]
+                st_time[b] += dt
+                _evaluate_env(
+                    b,
+                    model,
+                    g,
+                    st_eta,
+                    st_nu,
+                    st_mu,
+                    st_theta,
+                    st_filt,
+                    seg,
+                    nseg,
+                    offsets,
+                    ctrl,
+                    kin,
+                    tau_offset,
+                    use_reference,
+                )
+            _formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
+            if sea_p.enabled:
+                noise_pos[b] += n_steps
+
+    return njit(cache=True, parallel=parallel)(body)
 
 
-_advance_serial_body = njit(cache=True)(renamed(_advance_body, "_advance_serial_body"))
-_advance_parallel_body = njit(cache=True, parallel=True)(
-    renamed(_advance_body, "_advance_parallel_body")
-)
+_advance_serial_body = _compiled_body(False)
+_advance_parallel_body = _compiled_body(True)
 
 
 # The entry points take the packed parameter array (cheap to dispatch) and unpack it before
@@ -591,25 +605,34 @@ _advance_parallel_body = njit(cache=True, parallel=True)(
 # reference count per binding took a third of the time. Borrowing happens here and not in
 # the body: inside a parallel body, numba's parfor pass drops writes to borrowed arrays
 # that are not read again (noise_pos is one).
-def _advance_entry(
-    n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, nseg, active, buf, work,
-    n_vessels, max_segments,
-):  # pragma: no cover - compiled  # fmt: skip
-    plant, model, g, sea_p = _unpack_params(params)
-    n_envs = nseg.shape[0]
-    state = state_views(borrowed(buf), n_envs, n_vessels, max_segments)
-    scratch = work_views(borrowed(work), n_envs)
-    _body(  # noqa: F821 - each clone binds its own body (see renamed below)
-        n_steps, dt, plant, model, g, sea_p, use_reference, borrowed(tau_offset),
-        borrowed(noise), borrowed(noise_pos), borrowed(nseg), borrowed(active),
-        *(state + scratch),
-    )  # fmt: skip
+def _compiled_entry(parallel: bool):
+    """The kernel of :func:`advance` that calls the threaded (``parallel``) or the serial
+    body; the branch on the closure's constant is pruned before typing, so each compiles
+    only its own body."""
+
+    def entry(
+        n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, nseg, active, buf,
+        work, n_vessels, max_segments,
+    ):  # pragma: no cover - compiled  # fmt: skip
+        plant, model, g, sea_p = _unpack_params(params)
+        n_envs = nseg.shape[0]
+        state = state_views(borrowed(buf), n_envs, n_vessels, max_segments)
+        scratch = work_views(borrowed(work), n_envs)
+        head = (
+            n_steps, dt, plant, model, g, sea_p, use_reference, borrowed(tau_offset),
+            borrowed(noise), borrowed(noise_pos), borrowed(nseg), borrowed(active),
+        )  # fmt: skip
+        args = head + state + scratch  # numba adds tuples; (*a, *b) would build a list
+        if parallel:
+            _advance_parallel_body(*args)
+        else:
+            _advance_serial_body(*args)
+
+    return njit(cache=True)(entry)
 
 
-_advance = njit(cache=True)(renamed(_advance_entry, "_advance", _body=_advance_serial_body))
-_advance_parallel = njit(cache=True)(
-    renamed(_advance_entry, "_advance_parallel", _body=_advance_parallel_body)
-)
+_advance = _compiled_entry(False)
+_advance_parallel = _compiled_entry(True)
 
 
 @njit(cache=True, inline="always")

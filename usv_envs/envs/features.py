@@ -158,6 +158,8 @@ class Features:
         )
         self._corridor = -1.0 if cfg.corridor is None else float(cfg.corridor)
         self._zeros = np.zeros((n_envs, n, 2))
+        # zero effort, C-contiguous as the step's energy rate (one compiled signature)
+        self._zero_rate = np.zeros((n_envs, n))
         # The compiled kernel's constant arguments (features_kernel.compute_features order:
         # lookahead, limits, scales, weights, corridor, observe_dist, observe_coord, frame,
         # residual) and its output buffers (obs, terms, reason, vessel).
@@ -188,7 +190,7 @@ class Features:
         the terms are computed with zero effort.
         """
         if energy_rate is None:
-            energy_rate = self._zeros[..., 0]
+            energy_rate = self._zero_rate
         if action_change is None:
             action_change = self._zeros
         if self.backend == "numpy":
