@@ -278,7 +278,7 @@ def _surge_setpoint(
     return speed_factor * theta_dot_0 + correction
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _evaluate_env(
     b,
     model,
@@ -482,7 +482,7 @@ def _compiled_body(parallel: bool):
                     ctrl,
                     kin,
                     tau_offset,
-                    True,
+                    use_reference,  # True here; a literal would compile a second signature
                 )
             for step in range(n_steps):
                 last = step == n_steps - 1
@@ -652,8 +652,12 @@ def _sea_samples(sea_p, sea, noise, b, i, row, te):  # pragma: no cover - compil
 
 
 @njit(cache=True)
-def _initialise(model, g, buf, nseg, n_vessels, max_segments, envs):  # pragma: no cover - compiled
-    """Start observers (tau_hat = 0) and r_d filters at rest, then evaluate the controller."""
+def _initialise(
+    model, g, buf, nseg, n_vessels, max_segments, envs, use_offset
+):  # pragma: no cover - compiled
+    """Start observers (tau_hat = 0) and r_d filters at rest, then evaluate the controller
+    (``use_offset`` is False: a run-time value, not a literal, so that the body's and this
+    call of _evaluate_env share one compiled signature)."""
     st = state_views(buf, nseg.shape[0], n_vessels, max_segments)
     st_eta, st_nu, st_mu, st_theta, st_filt = st[0], st[1], st[2], st[3], st[4]
     ctrl, kin, record, seg, offsets = st[8], st[9], st[10], st[11], st[12]
@@ -684,7 +688,7 @@ def _initialise(model, g, buf, nseg, n_vessels, max_segments, envs):  # pragma: 
                 ctrl,
                 kin,
                 no_offset,
-                False,
+                use_offset,
             )
             if attempt == 0:
                 for i in range(n):
@@ -704,7 +708,14 @@ def initialise(
     controller there. Positions, velocities, theta, sea and paths must already be set."""
     envs = np.arange(state.eta.shape[0]) if envs is None else np.asarray(envs, dtype=np.int64)
     _initialise(
-        model, gains, state.buf, state.n_segments, state.eta.shape[1], state.max_segments, envs
+        model,
+        gains,
+        state.buf,
+        state.n_segments,
+        state.eta.shape[1],
+        state.max_segments,
+        envs,
+        False,
     )
 
 
