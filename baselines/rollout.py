@@ -9,7 +9,7 @@ import numpy as np
 
 from usv_envs.control import CTRL_FIELDS
 from usv_envs.formation_sim import FormationSim, SimConfig
-from usv_envs.simulator import RECORD_FIELDS
+from usv_envs.sim_state import RECORD_FIELDS
 
 Policy = Callable[[FormationSim], np.ndarray]
 

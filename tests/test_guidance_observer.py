@@ -8,7 +8,7 @@ import pytest
 from usv_envs.formation_sim import FormationSim
 from usv_envs.guidance import analytic_rd, frenet_errors, los_heading, path_parameter_rate
 from usv_envs.scenarios import build_config
-from usv_envs.simulator import SeaKernelParams
+from usv_envs.sim_state import SeaKernelParams
 
 
 def test_frenet_errors_on_known_geometry():
@@ -148,11 +148,11 @@ def test_one_call_of_n_steps_equals_n_calls_of_one_step(use_reference):
 def test_rk4_heading_rotation_equals_cos_and_sin_to_rounding():
     """The RK4 stages turn cos/sin(psi) by the stage's heading change with a series below
     SMALL_ANGLE and call cos/sin above it; both equal the direct functions to rounding."""
-    from usv_envs.simulator import SMALL_ANGLE, _rotated
+    from usv_envs.closed_loop import SMALL_ANGLE, rotated
 
     rng = np.random.default_rng(4)
     for a0, d in zip(rng.uniform(-8, 8, 2000), rng.uniform(-0.3, 0.3, 2000), strict=True):
-        c, s = _rotated(math.cos(a0), math.sin(a0), d, a0 + d)
+        c, s = rotated(math.cos(a0), math.sin(a0), d, a0 + d)
         assert c == pytest.approx(math.cos(a0 + d), abs=2e-15)
         assert s == pytest.approx(math.sin(a0 + d), abs=2e-15)
-    assert _rotated(1.0, 0.0, SMALL_ANGLE, 0.7) == (math.cos(0.7), math.sin(0.7))
+    assert rotated(1.0, 0.0, SMALL_ANGLE, 0.7) == (math.cos(0.7), math.sin(0.7))

@@ -181,10 +181,10 @@ def test_borrowed_block_is_the_reshaped_slice_compiled_and_in_python():
 
 
 def test_state_fields_tile_the_kernel_buffer_and_copies_keep_it():
-    """The kernels see a SimState as one buffer (simulator.state_views): every float field
+    """The kernels see a SimState as one buffer (sim_state.state_views): every float field
     is a view of it, the fields cover it exactly once, and a copy is a new buffer with the
     same layout."""
-    from usv_envs.simulator import SimState, state_size
+    from usv_envs.sim_state import SimState, state_size
 
     st = SimState.empty(3, 4, 5)
     floats = [name for name in SimState._fields if name not in ("n_segments", "buf")]

@@ -293,3 +293,10 @@ def test_one_call_step_equals_the_separate_calls(mode):
             _info_equal(x, y)
         if not single.agents:
             break
+
+
+def test_step_constant_positions_follow_their_declaration():
+    from usv_envs.envs import step_kernel
+
+    for k, name in enumerate(step_kernel.CONSTANT_SCALARS):
+        assert getattr(step_kernel, f"_{name.upper()}") == k, name

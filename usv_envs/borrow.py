@@ -48,7 +48,7 @@ def borrowed_block(buf, offset, shape):
     (data pointer, shape, strides), without numba's slice and reshape helpers: those cost
     about 30 ns per view, and the kernels cut a dozen views of the state buffer per call
     (most of the fixed cost of a single-env step). Compiled, the block is not bounds-checked:
-    the caller's layout must fit in ``buf`` (``simulator.state_size`` sizes it).
+    the caller's layout must fit in ``buf`` (``sim_state.state_size`` sizes it).
     """
     size = 1
     for n in shape:

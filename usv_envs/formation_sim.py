@@ -24,15 +24,8 @@ from usv_envs.sea import (
     refill_noise_parallel,
     sea_params,
 )
-from usv_envs.simulator import (
-    RECORD_FIELDS,
-    SeaKernelParams,
-    SimState,
-    advance,
-    initialise,
-    pack_params,
-    work_arrays,
-)
+from usv_envs.sim_state import RECORD_FIELDS, SeaKernelParams, SimState, pack_params, work_arrays
+from usv_envs.simulator import advance, initialise
 
 PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (29) [m]
 # Sea noise is drawn per env in chunks of about this many bytes: one generator call then
@@ -255,7 +248,7 @@ class FormationSim:
 
     @property
     def packed_params(self) -> np.ndarray:
-        """Plant, model, gains and sea of the kernel calls (:func:`simulator.pack_params`)."""
+        """Plant, model, gains and sea of the kernel calls (:func:`sim_state.pack_params`)."""
         return self._params
 
     @property

@@ -58,6 +58,36 @@ REWARD_TERMS = (
     "alive",
     "termination",
 )
+TERM_INDEX = {name: k for k, name in enumerate(REWARD_TERMS)}
+# The env argument that weights each reward term (REWARD_TERMS order).
+WEIGHT_KEYS = tuple(
+    "termination_penalty" if term == "termination" else f"w_{term}" for term in REWARD_TERMS
+)
+
+# The scale vector of the compiled features, declared once: (name, value), None for the env's
+# error_obs_scale. The kernel reads entries by name (SCALE_INDEX).
+SCALES = (
+    ("error", None),  # path, formation and lag errors [m]
+    ("nbr_pos", NBR_POS_SCALE),
+    ("nbr_vel", NBR_VEL_SCALE),
+    ("u", U_SCALE),
+    ("v", V_SCALE),
+    ("r", R_SCALE),
+    ("surge_err", SURGE_ERR_SCALE),
+    ("kappa", KAPPA_SCALE),
+    ("dist_u", DIST_SCALE[0]),  # the three observer estimates follow one another
+    ("dist_v", DIST_SCALE[1]),
+    ("dist_r", DIST_SCALE[2]),
+    ("obs_limit", OBS_LIMIT),
+    ("reward_err", REWARD_ERR_SCALE),
+    ("reward_speed", REWARD_SPEED_SCALE),
+    ("reward_clip", REWARD_CLIP),
+    ("spin_out", SPIN_OUT_RATE),
+    ("overspeed", OVERSPEED),
+    ("progress_min", PROGRESS_MIN),
+    ("progress_max", PROGRESS_MAX),
+)
+SCALE_INDEX = {name: k for k, (name, _) in enumerate(SCALES)}
 
 
 def observation_names(cfg: EnvConfig) -> list[str]:
@@ -121,41 +151,10 @@ class Features:
         self._reason = np.zeros(n_envs, np.int64)
         self._vessel = np.zeros(n_envs, np.int64)
         self._scales = np.array(
-            [
-                cfg.error_obs_scale,
-                NBR_POS_SCALE,
-                NBR_VEL_SCALE,
-                U_SCALE,
-                V_SCALE,
-                R_SCALE,
-                SURGE_ERR_SCALE,
-                KAPPA_SCALE,
-                *DIST_SCALE,
-                OBS_LIMIT,
-                REWARD_ERR_SCALE,
-                REWARD_SPEED_SCALE,
-                REWARD_CLIP,
-                SPIN_OUT_RATE,
-                OVERSPEED,
-                PROGRESS_MIN,
-                PROGRESS_MAX,
-            ],
+            [cfg.error_obs_scale if value is None else value for _, value in SCALES],
             dtype=np.float64,
         )
-        self._weights = np.array(
-            [
-                cfg.w_cross_track,
-                cfg.w_along_track,
-                cfg.w_formation,
-                cfg.w_speed,
-                cfg.w_effort,
-                cfg.w_action_rate,
-                cfg.w_team,
-                cfg.w_progress,
-                cfg.w_alive,
-                cfg.termination_penalty,
-            ]
-        )
+        self._weights = np.array([getattr(cfg, key) for key in WEIGHT_KEYS], dtype=np.float64)
         self._corridor = -1.0 if cfg.corridor is None else float(cfg.corridor)
         self._zeros = np.zeros((n_envs, n, 2))
         # zero effort, C-contiguous as the step's energy rate (one compiled signature)

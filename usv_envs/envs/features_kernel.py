@@ -15,10 +15,43 @@ from numba import njit, prange
 
 from usv_envs.borrow import borrowed
 from usv_envs.control import C
+from usv_envs.envs.features import SCALE_INDEX, TERM_INDEX
 from usv_envs.paths import curvature_at, offset_speed_factor
 
 _XE, _YE, _PSIT, _UD, _CHID = C["x_e"], C["y_e"], C["psi_t"], C["u_d"], C["chi_d"]
 _FX, _FY, _HU, _TD = C["form_x"], C["form_y"], C["tau_hat_u"], C["theta_dot"]
+# Entries of the scale and weight vectors, by name (numba reads these globals as constants).
+_S_ERR, _S_NBR_POS, _S_NBR_VEL = (
+    SCALE_INDEX["error"],
+    SCALE_INDEX["nbr_pos"],
+    SCALE_INDEX["nbr_vel"],
+)
+_S_U, _S_V, _S_R = SCALE_INDEX["u"], SCALE_INDEX["v"], SCALE_INDEX["r"]
+_S_SURGE_ERR, _S_KAPPA, _S_DIST_U = (
+    SCALE_INDEX["surge_err"],
+    SCALE_INDEX["kappa"],
+    SCALE_INDEX["dist_u"],
+)
+_S_OBS_LIMIT, _S_REWARD_ERR, _S_REWARD_SPEED, _S_REWARD_CLIP = (
+    SCALE_INDEX["obs_limit"],
+    SCALE_INDEX["reward_err"],
+    SCALE_INDEX["reward_speed"],
+    SCALE_INDEX["reward_clip"],
+)
+_S_SPIN_OUT, _S_OVERSPEED = SCALE_INDEX["spin_out"], SCALE_INDEX["overspeed"]
+_S_PROGRESS_MIN, _S_PROGRESS_MAX = SCALE_INDEX["progress_min"], SCALE_INDEX["progress_max"]
+_T_CROSS_TRACK, _T_ALONG_TRACK, _T_FORMATION = (
+    TERM_INDEX["cross_track"],
+    TERM_INDEX["along_track"],
+    TERM_INDEX["formation"],
+)
+_T_SPEED, _T_EFFORT, _T_ACTION_RATE = (
+    TERM_INDEX["speed"],
+    TERM_INDEX["effort"],
+    TERM_INDEX["action_rate"],
+)
+_T_TEAM, _T_PROGRESS = TERM_INDEX["team"], TERM_INDEX["progress"]
+_T_ALIVE, _T_TERMINATION = TERM_INDEX["alive"], TERM_INDEX["termination"]
 
 
 @njit(cache=True, inline="always")
@@ -65,10 +98,9 @@ def compute_features(
 ):  # pragma: no cover - compiled
     """Fill obs (B, N, D) float32, terms (B, N, T + 1) (last column: total), reason and vessel (B,).
 
-    scales: POS, NBR_POS, NBR_VEL, U, V, R, SURGE_ERR, KAPPA, DIST_U, DIST_V, DIST_R, OBS_LIMIT,
-    REWARD_ERR, REWARD_SPEED, REWARD_CLIP, SPIN_OUT, OVERSPEED, PROGRESS_MIN, PROGRESS_MAX.
-    weights: cross_track, along_track, formation, speed, effort, action_rate, team, progress,
-    alive, termination_penalty. corridor < 0 disables the corridor check.
+    scales: the vector declared by ``features.SCALES`` (read by name); weights: one per
+    reward term, in REWARD_TERMS order (``features.WEIGHT_KEYS``). corridor < 0 disables the
+    corridor check.
     """
     # Borrow the arrays once (usv_envs.borrow): the views and inlined path functions below
     # bind them a few dozen times per vessel.
@@ -90,7 +122,7 @@ def compute_features(
     scales, weights = borrowed(scales), borrowed(weights)
     obs, terms, reason, vessel = borrowed(obs), borrowed(terms), borrowed(reason), borrowed(vessel)
     n_envs, n = eta.shape[0], eta.shape[1]
-    lim = scales[11]
+    lim = scales[_S_OBS_LIMIT]
     n_terms = terms.shape[2] - 1
     cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
     sin_psi = np.empty(n)
@@ -108,9 +140,9 @@ def compute_features(
                 if check == 0:
                     hit = corridor > 0.0 and abs(ctrl[b, i, _YE]) > corridor
                 elif check == 1:
-                    hit = abs(nu[b, i, 2]) > scales[15]
+                    hit = abs(nu[b, i, 2]) > scales[_S_SPIN_OUT]
                 elif check == 2:
-                    hit = math.hypot(nu[b, i, 0], nu[b, i, 1]) > scales[16]
+                    hit = math.hypot(nu[b, i, 0], nu[b, i, 1]) > scales[_S_OVERSPEED]
                 else:
                     hit = False
                     for j in range(3):
@@ -129,7 +161,11 @@ def compute_features(
         terminated = code > 0
         team = 0.0
         for i in range(n):
-            team += _cost(math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY]), scales[12], scales[14])
+            team += _cost(
+                math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY]),
+                scales[_S_REWARD_ERR],
+                scales[_S_REWARD_CLIP],
+            )
         team /= n
         theta_mean = 0.0
         for i in range(n):
@@ -142,30 +178,30 @@ def compute_features(
             u, v, r = nu[b, i, 0], nu[b, i, 1], nu[b, i, 2]
             o = obs[b, i]
             k = 0
-            o[k] = _clipped(ctrl[b, i, _YE] / scales[0], lim)
-            o[k + 1] = _clipped(ctrl[b, i, _XE] / scales[0], lim)
+            o[k] = _clipped(ctrl[b, i, _YE] / scales[_S_ERR], lim)
+            o[k + 1] = _clipped(ctrl[b, i, _XE] / scales[_S_ERR], lim)
             o[k + 2] = _clipped(math.sin(ctrl[b, i, _PSIT]), lim)
             o[k + 3] = _clipped(math.cos(ctrl[b, i, _PSIT]), lim)
             htp = psi - ctrl[b, i, _CHID]
             o[k + 4] = _clipped(math.sin(htp), lim)
             o[k + 5] = _clipped(math.cos(htp), lim)
-            o[k + 6] = _clipped((u - ctrl[b, i, _UD]) / scales[6], lim)
-            o[k + 7] = _clipped(u / scales[3], lim)
-            o[k + 8] = _clipped(v / scales[4], lim)
-            o[k + 9] = _clipped(r / scales[5], lim)
+            o[k + 6] = _clipped((u - ctrl[b, i, _UD]) / scales[_S_SURGE_ERR], lim)
+            o[k + 7] = _clipped(u / scales[_S_U], lim)
+            o[k + 8] = _clipped(v / scales[_S_V], lim)
+            o[k + 9] = _clipped(r / scales[_S_R], lim)
             k = 10
             for m in range(lookahead.shape[0]):
                 kappa = curvature_at(seg_b, nseg_b, theta[b, i] + lookahead[m])
-                o[k] = _clipped(kappa * scales[7], lim)
+                o[k] = _clipped(kappa * scales[_S_KAPPA], lim)
                 k += 1
             fx, fy = ctrl[b, i, _FX], ctrl[b, i, _FY]
-            o[k] = _clipped((cp * fx + sp * fy) / scales[0], lim)
-            o[k + 1] = _clipped((-sp * fx + cp * fy) / scales[0], lim)
+            o[k] = _clipped((cp * fx + sp * fy) / scales[_S_ERR], lim)
+            o[k + 1] = _clipped((-sp * fx + cp * fy) / scales[_S_ERR], lim)
             k += 2
             if observe_coord:
-                o[k] = _clipped((theta[b, 0] - theta[b, i]) / scales[0], lim)
-                o[k + 1] = _clipped((theta_mean - theta[b, i]) / scales[0], lim)
-                o[k + 2] = _clipped(ctrl[b, 0, _TD] / scales[3], lim)
+                o[k] = _clipped((theta[b, 0] - theta[b, i]) / scales[_S_ERR], lim)
+                o[k + 1] = _clipped((theta_mean - theta[b, i]) / scales[_S_ERR], lim)
+                o[k + 2] = _clipped(ctrl[b, 0, _TD] / scales[_S_U], lim)
                 k += 3
                 ox, oy = offsets[b, i, 0], offsets[b, i, 1]
                 for m in range(lookahead.shape[0]):
@@ -184,38 +220,46 @@ def compute_features(
                 sj = sin_psi[j]
                 dvx = nu[b, j, 0] * cj - nu[b, j, 1] * sj - vx_i
                 dvy = nu[b, j, 0] * sj + nu[b, j, 1] * cj - vy_i
-                o[k] = _clipped((cp * dx + sp * dy) / scales[1], lim)
-                o[k + 1] = _clipped((-sp * dx + cp * dy) / scales[1], lim)
-                o[k + 2] = _clipped((cp * dvx + sp * dvy) / scales[2], lim)
-                o[k + 3] = _clipped((-sp * dvx + cp * dvy) / scales[2], lim)
+                o[k] = _clipped((cp * dx + sp * dy) / scales[_S_NBR_POS], lim)
+                o[k + 1] = _clipped((-sp * dx + cp * dy) / scales[_S_NBR_POS], lim)
+                o[k + 2] = _clipped((cp * dvx + sp * dvy) / scales[_S_NBR_VEL], lim)
+                o[k + 3] = _clipped((-sp * dvx + cp * dvy) / scales[_S_NBR_VEL], lim)
                 k += 4
             o[k] = _clipped(last_action[b, i, 0], lim)
             o[k + 1] = _clipped(last_action[b, i, 1], lim)
             k += 2
             if observe_dist:
                 for j in range(3):
-                    o[k + j] = _clipped(ctrl[b, i, _HU + j] / scales[8 + j], lim)
+                    o[k + j] = _clipped(ctrl[b, i, _HU + j] / scales[_S_DIST_U + j], lim)
                 k += 3
             if residual:
                 o[k] = _clipped(ctrl[b, i, 0] / limits[0], lim)
                 o[k + 1] = _clipped(ctrl[b, i, 1] / limits[1], lim)
             # Reward terms, in REWARD_TERMS order.
             t = terms[b, i]
-            formation = _cost(math.hypot(fx, fy), scales[12], scales[14])
-            t[0] = -weights[0] * _cost(ctrl[b, i, _YE], scales[12], scales[14])
-            t[1] = -weights[1] * _cost(ctrl[b, i, _XE], scales[12], scales[14])
-            t[2] = -weights[2] * formation
-            t[3] = -weights[3] * _cost(u - ctrl[b, i, _UD], scales[13], scales[14])
+            formation = _cost(math.hypot(fx, fy), scales[_S_REWARD_ERR], scales[_S_REWARD_CLIP])
+            t[_T_CROSS_TRACK] = -weights[_T_CROSS_TRACK] * _cost(
+                ctrl[b, i, _YE], scales[_S_REWARD_ERR], scales[_S_REWARD_CLIP]
+            )
+            t[_T_ALONG_TRACK] = -weights[_T_ALONG_TRACK] * _cost(
+                ctrl[b, i, _XE], scales[_S_REWARD_ERR], scales[_S_REWARD_CLIP]
+            )
+            t[_T_FORMATION] = -weights[_T_FORMATION] * formation
+            t[_T_SPEED] = -weights[_T_SPEED] * _cost(
+                u - ctrl[b, i, _UD], scales[_S_REWARD_SPEED], scales[_S_REWARD_CLIP]
+            )
             e = energy_rate[b, i]
-            t[4] = -weights[4] * (e if e == e else 2.0)
+            t[_T_EFFORT] = -weights[_T_EFFORT] * (e if e == e else 2.0)
             da0, da1 = action_change[b, i, 0], action_change[b, i, 1]
-            t[5] = -weights[5] * 0.5 * (da0 * da0 + da1 * da1)
-            t[6] = -weights[6] * team
+            t[_T_ACTION_RATE] = -weights[_T_ACTION_RATE] * 0.5 * (da0 * da0 + da1 * da1)
+            t[_T_TEAM] = -weights[_T_TEAM] * team
             rate = ctrl[b, i, _TD]
-            rate = 0.0 if rate != rate else rate / scales[3]
-            t[7] = weights[7] * min(max(rate, scales[17]), scales[18])
-            t[8] = 0.0 if terminated else weights[8]
-            t[9] = -weights[9] if terminated else 0.0
+            rate = 0.0 if rate != rate else rate / scales[_S_U]
+            t[_T_PROGRESS] = weights[_T_PROGRESS] * min(
+                max(rate, scales[_S_PROGRESS_MIN]), scales[_S_PROGRESS_MAX]
+            )
+            t[_T_ALIVE] = 0.0 if terminated else weights[_T_ALIVE]
+            t[_T_TERMINATION] = -weights[_T_TERMINATION] if terminated else 0.0
             total = 0.0
             for m in range(n_terms):
                 total += t[m]

@@ -24,7 +24,8 @@ from usv_envs.borrow import borrowed_block
 from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.features_kernel import compute_features
 from usv_envs.envs.info import gather_info
-from usv_envs.simulator import _advance, state_views
+from usv_envs.sim_state import state_views
+from usv_envs.simulator import _advance
 
 # Scalars at the head of the packed constants, in this order; the arrays follow.
 CONSTANT_SCALARS = (
@@ -67,28 +68,35 @@ def pack_step_constants(
     return np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts])
 
 
+# Positions of the scalars in the packed constants (numba reads the globals as constants).
+(
+    _N_STEPS, _DT, _USE_REFERENCE, _N_VESSELS, _MAX_SEGMENTS, _INV_PERIOD, _CORRIDOR,
+    _OBSERVE_DIST, _OBSERVE_COORD, _FRAME, _RESIDUAL, _N_SCALES, _N_WEIGHTS, _N_LOOKAHEAD,
+) = range(N_CONSTANT_SCALARS)  # fmt: skip
+
+
 @register_jitable(inline="always")
 def _step_constants(c):  # pragma: no cover - compiled
     """The constants of a :func:`pack_step_constants` array (scalars, then borrowed views)."""
-    n_scales, n_weights, n_look = int(c[11]), int(c[12]), int(c[13])
+    n_scales, n_weights = int(c[_N_SCALES]), int(c[_N_WEIGHTS])
     o = N_CONSTANT_SCALARS
     action_scale = borrowed_block(c, o, (2,))
     limits = borrowed_block(c, o + 2, (2,))
     scales = borrowed_block(c, o + 4, (n_scales,))
     weights = borrowed_block(c, o + 4 + n_scales, (n_weights,))
-    lookahead = borrowed_block(c, o + 4 + n_scales + n_weights, (n_look,))
+    lookahead = borrowed_block(c, o + 4 + n_scales + n_weights, (int(c[_N_LOOKAHEAD]),))
     return (
-        int(c[0]),
-        c[1],
-        c[2] != 0.0,
-        int(c[3]),
-        int(c[4]),
-        c[5],
-        c[6],
-        c[7] != 0.0,
-        c[8] != 0.0,
-        int(c[9]),
-        c[10] != 0.0,
+        int(c[_N_STEPS]),
+        c[_DT],
+        c[_USE_REFERENCE] != 0.0,
+        int(c[_N_VESSELS]),
+        int(c[_MAX_SEGMENTS]),
+        c[_INV_PERIOD],
+        c[_CORRIDOR],
+        c[_OBSERVE_DIST] != 0.0,
+        c[_OBSERVE_COORD] != 0.0,
+        int(c[_FRAME]),
+        c[_RESIDUAL] != 0.0,
         action_scale,
         limits,
         scales,
@@ -160,7 +168,7 @@ def env_step(
     ``compute_features`` and, when ``info_terms`` >= 0, ``gather_info`` (with that many
     reward terms), in that order, with their arguments (see each): ``constants`` from
     :func:`pack_step_constants`, ``action_buf`` cut by :func:`action_views`, ``buf`` the state
-    buffer of ``simulator.state_views``. The arguments that change from step to step come
+    buffer of ``sim_state.state_views``. The arguments that change from step to step come
     first; the rest are the same arrays every step (StepPipeline builds them once).
 
     Returns STEP_DONE, or refuses before writing anything: STEP_BAD_ACTION (a non-finite

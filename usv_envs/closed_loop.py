@@ -1,0 +1,190 @@
+"""The per-env laws of the closed-loop physics kernel (:mod:`usv_envs.simulator`): the
+controller evaluated over a formation, formation errors, the RK4 stage derivative and the sea
+forces of a physics step. Each works on env b of the batched state arrays.
+
+Vessel 0 is the formation leader: formation errors are measured against its virtual structure
+point P_d(theta_0) + L_i, and the coordination gain k_s
+(docs/model.md#formation-and-coordination) couples the followers' surge set points to theta_0.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from usv_envs.control import C, reference_control
+from usv_envs.dynamics import body_acceleration
+from usv_envs.guidance import path_parameter_rate_body
+from usv_envs.observer import observer_rate
+from usv_envs.params import ControllerParams
+from usv_envs.paths import base_point, offset_path_frame, offset_point
+from usv_envs.sea import sea_advance
+
+FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
+
+
+@njit(cache=True, inline="always")
+def _surge_setpoint(
+    g: ControllerParams,
+    i: int,
+    theta_i: float,
+    theta_0: float,
+    theta_dot_0: float,
+    speed_factor: float,
+) -> float:
+    if i == 0 or g.k_s <= 0.0:
+        return g.u0
+    correction = g.k_s * (theta_0 - theta_i) * speed_factor
+    correction = min(max(correction, -g.sync_limit), g.sync_limit)
+    return speed_factor * theta_dot_0 + correction
+
+
+@njit(cache=True)
+def evaluate_env(
+    b,
+    model,
+    g,
+    st_eta,
+    st_nu,
+    st_mu,
+    st_theta,
+    st_filt,
+    seg,
+    nseg,
+    offsets,
+    ctrl,
+    kin,
+    tau_offset,
+    use_offset,
+):  # pragma: no cover - compiled
+    """Evaluate the controller of every vessel of env b (leader first) at the current state,
+    and the geometry the next RK4 step starts from (``kin``).
+
+    With ``use_offset`` (residual mode) the surge force added to the reference is part of the
+    applied input the controller's model predicts u_dot from (for beta_dot in r_d).
+    """
+    n = st_eta.shape[1]
+    frame = g.offset_frame
+    theta_0 = st_theta[b, 0]
+    theta_dot_0 = 0.0
+    seg_b = seg[b]  # one view per call, not one per use
+    for i in range(n):
+        ox, oy = offsets[b, i, 0], offsets[b, i, 1]
+        x_d, y_d, chi_d, kappa, sf, cd, sd = offset_path_frame(
+            seg_b, nseg[b], st_theta[b, i], ox, oy, frame
+        )
+        psi = st_eta[b, i, 2]
+        cp = math.cos(psi)
+        sp = math.sin(psi)
+        kin[b, i, 0], kin[b, i, 1] = cp, sp
+        kin[b, i, 2], kin[b, i, 3] = x_d, y_d
+        kin[b, i, 4], kin[b, i, 5], kin[b, i, 6] = cd, sd, sf
+        u_d = _surge_setpoint(g, i, st_theta[b, i], theta_0, theta_dot_0, sf)
+        reference_control(
+            model,
+            g,
+            st_eta[b, i, 0],
+            st_eta[b, i, 1],
+            psi,
+            st_nu[b, i, 0],
+            st_nu[b, i, 1],
+            st_nu[b, i, 2],
+            st_mu[b, i, 0],
+            st_mu[b, i, 1],
+            st_mu[b, i, 2],
+            st_filt[b, i, 0],
+            st_filt[b, i, 1],
+            cp,
+            sp,
+            x_d,
+            y_d,
+            chi_d,
+            cd,
+            sd,
+            kappa,
+            sf,
+            u_d,
+            tau_offset[b, i, 0] if use_offset else 0.0,
+            ctrl,
+            b,
+            i,
+        )
+        if i == 0:
+            theta_dot_0 = ctrl[b, 0, THETA_DOT]
+
+
+@njit(cache=True, inline="always")
+def formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl):  # pragma: no cover
+    """Formation errors of env b against the leader's virtual-structure point
+    P_d(theta_0) + L_i (only read after a call, so computed once per call)."""
+    bx, by, _, _, bc, bs = base_point(seg[b], nseg[b], st_theta[b, 0])
+    for i in range(st_eta.shape[1]):
+        px, py = offset_point(bx, by, bc, bs, offsets[b, i, 0], offsets[b, i, 1], g.offset_frame)
+        ctrl[b, i, FORM_X] = st_eta[b, i, 0] - px
+        ctrl[b, i, FORM_Y] = st_eta[b, i, 1] - py
+
+
+SMALL_ANGLE = 0.1  # [rad] below this, rotated uses its series (error < 1e-17)
+
+
+@njit(cache=True, inline="always")
+def rotated(c0, s0, d, angle):  # pragma: no cover - compiled
+    """(cos, sin) of angle = a0 + d from (c0, s0) = (cos, sin)(a0).
+
+    An RK4 stage turns the heading by d = c dt r, a few hundredths of a radian: the angle
+    addition with the series of cos d and sin d (to d^10) costs a tenth of a sincos call
+    and equals it to rounding. Larger turns (coarse dt, spin-outs) call cos/sin(angle).
+    """
+    if abs(d) >= SMALL_ANGLE:
+        return math.cos(angle), math.sin(angle)
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+    cd = 1.0 - d2 / 2.0 * (
+        1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0)))
+    )
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+
+
+@njit(cache=True, inline="always")
+def derivative(
+    plant, model, g, y, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r, te_u, te_v, te_r, k, stage
+):  # pragma: no cover - compiled
+    """Time derivative of the integrated vessel states y (length N_DYN) into k[stage], given
+    cos/sin(psi) and the offset-path point and tangent at theta = y[9].
+
+    Called four times per vessel and physics step, so it avoids every angle it does not
+    need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
+    """
+    u, v, r = y[3], y[4], y[5]
+    du, dv, dr = body_acceleration(plant, u, v, r, tau_u, tau_r, te_u, te_v, te_r)
+    m0, m1, m2 = observer_rate(model, g, y[6], y[7], y[8], u, v, r, tau_u, tau_r)
+    x_e = cd * (y[0] - x_d) + sd * (y[1] - y_d)  # eq. (4)
+    k[stage, 0] = u * cp - v * sp  # eq. (1)
+    k[stage, 1] = u * sp + v * cp
+    k[stage, 2] = r
+    k[stage, 3] = du
+    k[stage, 4] = dv
+    k[stage, 5] = dr
+    k[stage, 6] = m0
+    k[stage, 7] = m1
+    k[stage, 8] = m2
+    k[stage, 9] = path_parameter_rate_body(
+        u, v, cp * cd + sp * sd, sp * cd - cp * sd, x_e, g.k_x, sf
+    )
+
+
+@njit(cache=True, inline="always")
+def sea_samples(sea_p, sea, noise, b, i, row, te):  # pragma: no cover - compiled
+    """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance the wave
+    filters sea[b, i] by dt with the unit normals of noise row ``row`` of env b."""
+    if not sea_p.enabled:
+        return
+    for j in range(3):
+        te[0, j] = sea_p.force_gain[j] * sea[b, i, j, 1] + sea_p.force_bias[j]
+    for half in range(2):
+        for j in range(3):
+            e0 = noise[b, row, i, half, j, 0]
+            e1 = noise[b, row, i, half, j, 1]
+            sea_advance(sea, b, i, j, sea_p.phi, sea_p.chol, sea_p.sqrt_q[j], e0, e1)
+            te[half + 1, j] = sea_p.force_gain[j] * sea[b, i, j, 1] + sea_p.force_bias[j]
