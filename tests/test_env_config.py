@@ -72,3 +72,12 @@ def test_every_n_has_a_working_default_formation(n):
         assert len(obs) == n
         offsets = env.sim.state.offsets[0]
         assert len({tuple(o) for o in offsets}) == n  # distinct structure points
+
+
+def test_each_reward_term_has_its_weight_argument():
+    from usv_envs import EnvConfig
+    from usv_envs.envs.features import REWARD_TERMS, WEIGHT_KEYS
+
+    expected = ["termination_penalty" if t == "termination" else f"w_{t}" for t in REWARD_TERMS]
+    assert list(WEIGHT_KEYS) == expected
+    assert set(WEIGHT_KEYS) <= set(EnvConfig.keys())

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from usv_envs.envs.config import EnvConfig
+from usv_envs.envs.config_checks import WEIGHTS
 from usv_envs.formation_sim import FormationSim
 from usv_envs.paths import curvature_preview, speed_factor_preview
 
@@ -59,10 +60,9 @@ REWARD_TERMS = (
     "termination",
 )
 TERM_INDEX = {name: k for k, name in enumerate(REWARD_TERMS)}
-# The env argument that weights each reward term (REWARD_TERMS order).
-WEIGHT_KEYS = tuple(
-    "termination_penalty" if term == "termination" else f"w_{term}" for term in REWARD_TERMS
-)
+# The env argument that weights each reward term, in REWARD_TERMS order (declared with the
+# arguments; a test pairs them).
+WEIGHT_KEYS = WEIGHTS
 
 # The scale vector of the compiled features, declared once: (name, value), None for the env's
 # error_obs_scale. The kernel reads entries by name (SCALE_INDEX).
