@@ -40,7 +40,7 @@ def _surge_setpoint(
     return speed_factor * theta_dot_0 + correction
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def evaluate_env(
     b,
     model,

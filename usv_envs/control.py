@@ -58,7 +58,7 @@ def _clip(value: float, limit: float) -> float:
     return min(max(value, -limit), limit)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def reference_control(
     m: VesselParams,
     g: ControllerParams,
