@@ -86,3 +86,17 @@ def test_throughput_benchmark_runs():
 
     result = bench_torchrl(4, blocks=1, calls=2)
     assert result["torchrl_env_vessel_steps_per_s"] > 0 and result["ratio"] > 0
+
+
+def test_torchrl_wrappers_read_the_envs_and_their_infos():
+    from torchrl.envs import GymEnv, PettingZooWrapper
+    from torchrl.envs.libs.gym import default_info_dict_reader
+
+    gym_env = GymEnv("usv_envs/USVPathFollowing-v0")
+    gym_env = gym_env.set_info_dict_reader(default_info_dict_reader())  # every key, its dtype
+    check_env_specs(gym_env, seed=0)
+    rollout = gym_env.rollout(3)
+    assert rollout["next", "tau"].shape == (3, 2)
+    assert rollout["next", "termination_reason"].dtype == torch.int64
+    wrapped = PettingZooWrapper(env=formation_v0.parallel_env(), use_mask=False, return_state=True)
+    check_env_specs(wrapped, seed=0)
