@@ -24,8 +24,9 @@ class AgentVectorEnv(VectorEnv):
     ``infos["final_info"]`` its last info, where ``infos["_final"]`` is True. Info arrays
     have one row per sub-env (a formation's ``time`` repeated for its vessels).
 
-    With one reward per sub-env, Gymnasium's vector wrappers (episode statistics, reward
-    and observation normalisation, ...) apply as to any vector env.
+    With one reward per sub-env, Gymnasium's per-sub-env vector wrappers (episode statistics,
+    reward normalisation, action wrappers) apply; its observation wrappers accept next-step
+    autoreset only and refuse this env.
     """
 
     metadata = {"name": "usv_agent_vector_v0", "autoreset_mode": AutoresetMode.SAME_STEP}

@@ -396,9 +396,7 @@ class FormationParallelEnv(ParallelEnv):
         """The info dicts after a reset: those of a step (reward entries 0)."""
         scalars, keys, vectors = self._pipeline.infos(after_step=False)
         infos = {}
-        for agent, row, vector in zip(
-            self.possible_agents, scalars[0].copy(), vectors[0], strict=True
-        ):
+        for agent, row, vector in zip(self.possible_agents, scalars[0], vectors[0], strict=True):
             info = dict(zip(keys, row, strict=True))
             info.update(zip(self._vector_keys, self._vector_parts(vector), strict=True))
             info.update(self._no_end)

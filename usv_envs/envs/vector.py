@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
 from usv_envs.envs.config import ConfigError, EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
@@ -85,8 +86,8 @@ class FormationVectorEnv(VectorEnv):
             -OBS_LIMIT, OBS_LIMIT, (n, self.obs_dim), np.float32
         )
         self.single_action_space = spaces.Box(-1.0, 1.0, (n, 2), np.float32)
-        self.observation_space = spaces.Box(-OBS_LIMIT, OBS_LIMIT, (b, n, self.obs_dim), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (b, n, 2), np.float32)
+        self.observation_space = batch_space(self.single_observation_space, b)
+        self.action_space = batch_space(self.single_action_space, b)
         self._pipeline = StepPipeline(cfg, self.sim, self.features)
         self._cycles = np.zeros(b, dtype=np.int64)
         self._obs = np.zeros((b, n, self.obs_dim), np.float32)
