@@ -1,5 +1,6 @@
-"""With NUMBA_DISABLE_JIT=1 the kernels run as plain Python (for debugging): the envs reset
-and step, and give the compiled numbers."""
+"""The fallbacks give the numbers of the compiled kernels: with NUMBA_DISABLE_JIT=1 the
+kernels run as plain Python (for debugging), and with USV_ENVS_PLAIN_NUMBA=1 they are
+compiled without numba's internals (usv_envs.numba_ext)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 SCRIPT = """
 import sys, numpy as np
@@ -29,8 +31,8 @@ np.save(sys.argv[1], np.concatenate(out))
 """
 
 
-def _run(path, disable_jit: bool) -> np.ndarray:
-    env = {**os.environ, "NUMBA_DISABLE_JIT": "1" if disable_jit else "0"}
+def _run(path, **variables: str) -> np.ndarray:
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "0", "USV_ENVS_PLAIN_NUMBA": "0", **variables}
     proc = subprocess.run(
         [sys.executable, "-c", SCRIPT, str(path)], capture_output=True, text=True, env=env
     )
@@ -39,6 +41,16 @@ def _run(path, disable_jit: bool) -> np.ndarray:
 
 
 def test_envs_run_as_plain_python_with_the_compiled_numbers(tmp_path):
-    compiled = _run(tmp_path / "jit.npy", disable_jit=False)
-    python = _run(tmp_path / "python.npy", disable_jit=True)
+    compiled = _run(tmp_path / "jit.npy")
+    python = _run(tmp_path / "python.npy", NUMBA_DISABLE_JIT="1")
     np.testing.assert_array_equal(python, compiled)
+
+
+@pytest.mark.slow
+def test_the_plain_numba_fallback_gives_the_compiled_numbers(tmp_path):
+    compiled = _run(tmp_path / "jit.npy")
+    # NUMBA_CACHE_DIR keeps the compilation out of the user's cache.
+    cache = tmp_path / "cache"
+    plain = _run(tmp_path / "plain.npy", USV_ENVS_PLAIN_NUMBA="1", NUMBA_CACHE_DIR=str(cache))
+    np.testing.assert_array_equal(plain, compiled)
+    assert any((cache / "usv_envs-plain").rglob("*.nbi")), "the plain kernels have their own cache"

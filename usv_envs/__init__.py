@@ -1,5 +1,7 @@
 """usv_envs: formation control of underactuated surface vessels as PettingZoo/Gymnasium envs."""
 
+# numba_ext first: in its plain fallback it moves numba's cache before any kernel is declared.
+from usv_envs import numba_ext  # noqa: F401, I001
 from usv_envs import formation_v0
 from usv_envs.envs import (
     ConfigError,

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit, prange
 from scipy.linalg import expm
 
-from usv_envs.rng_handle import generator_at
+from usv_envs.numba_ext import COMPILED_GENERATORS, draw_normals, generator_at
 
 CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
 
@@ -181,7 +181,7 @@ def _compiled_refill(parallel: bool):
 
         noise (B, rows, ...) float64 holds env b's unread rows in [noise_pos[b], noise_end[b]);
         they move to the front and whole chunks of ``chunk`` rows of standard normals, drawn from
-        the generator of address row generators[b] (usv_envs.rng_handle), follow until at least
+        the generator of address row generators[b] (usv_envs.numba_ext), follow until at least
         n_steps rows are unread; then noise_pos[b] = 0. The buffer must hold the result (at most
         n_steps + chunk - 1 rows). The numbers drawn are numpy's ``standard_normal``, bit for
         bit: one call for k chunks draws what k calls of one chunk would.
@@ -197,12 +197,12 @@ def _compiled_refill(parallel: bool):
             width = flat.shape[0] // noise.shape[1]  # numbers per row
             for k in range(left * width):  # forward copy: the source lies ahead
                 flat[k] = flat[pos * width + k]
-            rng = generator_at(generators[b])
-            for k in range(left * width, new_end * width):
-                flat[k] = rng.standard_normal()
+            draw_normals(generator_at(generators[b]), flat, left * width, new_end * width)
             noise_pos[b] = 0
             noise_end[b] = new_end
 
+    if not COMPILED_GENERATORS:  # the plain fallback draws in Python (usv_envs.numba_ext)
+        return refill
     return njit(cache=True, parallel=parallel)(refill)
 
 

@@ -14,8 +14,8 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from usv_envs.borrow import borrowed_block
 from usv_envs.control import N_CTRL
+from usv_envs.numba_ext import borrowed_block
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import TABLE_FIELDS
 

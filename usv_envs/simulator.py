@@ -27,9 +27,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from usv_envs.borrow import borrowed
 from usv_envs.closed_loop import derivative, evaluate_env, formation_errors, rotated, sea_samples
 from usv_envs.control import initial_filter_states
+from usv_envs.numba_ext import borrowed
 from usv_envs.observer import lumped_disturbance, observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import offset_path_tangent
@@ -230,7 +230,7 @@ _advance_parallel_body = _compiled_body(True)
 # the body; unpacking inside a parallel body trips numba's parfor lowering (tuples of arrays).
 # Likewise they take the state and scratch buffers whole (numba types and unboxes every array
 # argument, about 60 ns apiece) and cut the views here. The views are borrowed
-# (usv_envs.borrow): the inlined laws bind them thousands of times per call, and an atomic
+# (usv_envs.numba_ext): the inlined laws bind them thousands of times per call, and an atomic
 # reference count per binding took a third of the time. Borrowing happens here and not in
 # the body: inside a parallel body, numba's parfor pass drops writes to borrowed arrays
 # that are not read again (noise_pos is one).

@@ -13,9 +13,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from usv_envs.borrow import borrowed
 from usv_envs.control import C
 from usv_envs.envs.features import SCALE_INDEX, TERM_INDEX
+from usv_envs.numba_ext import borrowed
 from usv_envs.paths import curvature_at, offset_speed_factor
 
 _XE, _YE, _PSIT, _UD, _CHID = C["x_e"], C["y_e"], C["psi_t"], C["u_d"], C["chi_d"]
@@ -102,7 +102,7 @@ def compute_features(
     reward term, in REWARD_TERMS order (``features.WEIGHT_KEYS``). corridor < 0 disables the
     corridor check.
     """
-    # Borrow the arrays once (usv_envs.borrow): the views and inlined path functions below
+    # Borrow the arrays once (usv_envs.numba_ext): the views and inlined path functions below
     # bind them a few dozen times per vessel.
     eta, nu, mu, ctrl, theta = (
         borrowed(eta),

@@ -12,9 +12,9 @@ import math
 import numpy as np
 from numba import njit
 
-from usv_envs.borrow import borrowed
 from usv_envs.control import C
 from usv_envs.envs.features import REWARD_TERMS
+from usv_envs.numba_ext import borrowed
 from usv_envs.sim_state import N_RECORD
 
 # Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.

@@ -20,10 +20,10 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from usv_envs.borrow import borrowed_block
 from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.features_kernel import compute_features
 from usv_envs.envs.info import gather_info
+from usv_envs.numba_ext import borrowed_block
 from usv_envs.sim_state import state_views
 from usv_envs.simulator import _advance
 

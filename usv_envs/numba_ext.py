@@ -1,0 +1,262 @@
+"""Everything of usv_envs that reaches into numba's internals, with a plain fallback.
+
+Two speed-ups depend on how numba lays out arrays and Generators in compiled code:
+
+- ``borrowed(a)`` and ``borrowed_block(buf, offset, shape)``: arrays without a reference
+  count, for compiled hot loops. numba counts references to every array value it binds: each
+  view (``seg[b]``) and each argument of an inlined function costs an atomic increment and
+  decrement. In the closed-loop kernel these pairs took a third of the time (measured with
+  perf: NRT_incref/NRT_decref). A borrowed array has no meminfo, so those calls return at
+  once. It must not outlive the array it was made from; the kernels use it only inside the
+  call that received the owner.
+- ``generator_at(row)``: a numpy Generator rebuilt in compiled code from the addresses of its
+  bit generator. Passing an ``np.random.Generator`` to a compiled function costs about 6.5 us
+  per call: numba reads the bit generator's ctypes interface and casts its three function
+  pointers through ``ctypes.cast`` every time. The sea noise is drawn per env in chunks, so
+  with many envs this was paid once per env and refill. Here the addresses are read once per
+  generator (:func:`generator_addresses`); the numbers and the generator's state afterwards
+  are exactly those of numpy's ``standard_normal``. The addresses are only valid while the
+  Generator object lives; :class:`GeneratorTable` keeps a reference to it.
+
+The **plain fallback** uses none of numba's internals: ``borrowed`` is the array itself,
+``borrowed_block`` a slice reshaped, and the sea noise is drawn in Python by numpy
+(:data:`COMPILED_GENERATORS` is False). It gives the same numbers, more slowly. It is used
+when ``USV_ENVS_PLAIN_NUMBA=1`` is set before ``usv_envs`` is imported, when the internals
+this module needs are missing from the installed numba, and with ``NUMBA_DISABLE_JIT=1``
+(then every kernel runs as Python). Its compiled kernels are cached in ``usv_envs-plain``
+under ``NUMBA_CACHE_DIR`` (or ``~/.cache``), apart from the fast ones.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import warnings
+
+import numpy as np
+from numba.core import config
+from numba.extending import register_jitable
+
+
+def _internals_available() -> bool:
+    try:
+        from numba.core import cgutils, types  # noqa: F401
+        from numba.extending import intrinsic, overload  # noqa: F401
+        from numba.np.arrayobj import populate_array  # noqa: F401
+
+        types.NumPyRandomGeneratorType, types.NumPyRandomBitGeneratorType  # noqa: B018
+    except (ImportError, AttributeError):
+        return False
+    return True
+
+
+PLAIN = os.environ.get("USV_ENVS_PLAIN_NUMBA", "0") not in ("", "0")
+if not PLAIN and not config.DISABLE_JIT and not _internals_available():
+    warnings.warn(
+        "this numba lacks the internals usv_envs uses for speed; using the plain fallback",
+        RuntimeWarning,
+        stacklevel=2,
+    )
+    PLAIN = True
+FAST = not PLAIN and not config.DISABLE_JIT
+if PLAIN and not config.DISABLE_JIT:
+    # numba's disk cache does not see which mode compiled a kernel: the plain one keeps its
+    # own directory, so that neither mode loads the other's kernels.
+    config.CACHE_DIR = os.path.join(
+        config.CACHE_DIR or os.path.join(os.path.expanduser("~"), ".cache"), "usv_envs-plain"
+    )
+# Compiled code can rebuild Generators from addresses (else the noise is drawn in Python).
+COMPILED_GENERATORS = FAST
+
+
+def _identity(arr):
+    return arr
+
+
+def borrowed_block(buf, offset, shape):
+    """``buf[offset : offset + prod(shape)]`` (a flat C-contiguous array) seen as a
+    C-contiguous array of ``shape``.
+
+    In Python and in the plain fallback this is that slice, reshaped. Compiled, it is a
+    borrowed view built directly (data pointer, shape, strides), without numba's slice and
+    reshape helpers: those cost about 30 ns per view, and the kernels cut a dozen views of
+    the state buffer per call (most of the fixed cost of a single-env step). Compiled, the
+    block is not bounds-checked: the caller's layout must fit in ``buf``
+    (``sim_state.state_size`` sizes it).
+    """
+    size = 1
+    for n in shape:
+        size *= n
+    return buf[offset : offset + size].reshape(shape)
+
+
+# Columns of an address row, in the order of numba's bit-generator data model.
+ADDRESS_FIELDS = ("state_address", "state", "next_uint64", "next_uint32", "next_double", "bitgen")
+N_ADDRESS = len(ADDRESS_FIELDS)
+
+
+# Without compiled Generators, Python finds each Generator by its address.
+_BY_ADDRESS: dict[int, np.random.Generator] = {}
+
+
+def generator_addresses(rng: np.random.Generator) -> np.ndarray:
+    """The (N_ADDRESS,) uint64 row of ``rng``'s bit generator (see ADDRESS_FIELDS)."""
+    c = rng.bit_generator.ctypes
+    if not COMPILED_GENERATORS:
+        _BY_ADDRESS[c.state_address] = rng
+    as_int = [ctypes.cast(f, ctypes.c_void_p).value for f in (c.next_uint64, c.next_uint32)]
+    next_double = ctypes.cast(c.next_double, ctypes.c_void_p).value
+    row = [c.state_address, c.state.value, *as_int, next_double, c.bit_generator.value]
+    return np.array(row, dtype=np.uint64)
+
+
+def _python_generator_at(row: np.ndarray) -> np.random.Generator:
+    return _BY_ADDRESS[int(row[0])]
+
+
+def _python_draw_normals(rng: np.random.Generator, out: np.ndarray, start: int, stop: int):
+    """out[start:stop] = standard normals of ``rng`` (numpy fills them one after another,
+    so these are the numbers of the compiled loop)."""
+    out[start:stop] = rng.standard_normal(stop - start)
+
+
+@register_jitable(inline="always")
+def _compiled_draw_normals(rng, out, start, stop):  # pragma: no cover - compiled
+    for k in range(start, stop):
+        out[k] = rng.standard_normal()
+
+
+if FAST:
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic, overload
+    from numba.np.arrayobj import populate_array
+
+    @intrinsic
+    def _compiled_borrowed(typingctx, arr):  # pragma: no cover - compiled
+        """A view of ``arr`` (same data, shape, strides and type) that owns no reference."""
+        sig = arr(arr)
+
+        def codegen(context, builder, signature, args):
+            [aryty] = signature.args
+            src = context.make_array(aryty)(context, builder, value=args[0])
+            dst = context.make_array(aryty)(context, builder)
+            for name in ("nitems", "itemsize", "data", "shape", "strides"):
+                setattr(dst, name, getattr(src, name))
+            dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+            dst.parent = cgutils.get_null_value(dst.parent.type)
+            return dst._getvalue()
+
+        return sig, codegen
+
+    @intrinsic
+    def _borrowed_block(typingctx, buf, offset, shape):  # pragma: no cover - compiled
+        if not (isinstance(buf, types.Array) and buf.ndim == 1 and buf.layout == "C"):
+            return None
+        if not isinstance(shape, types.UniTuple) or not isinstance(shape.dtype, types.Integer):
+            return None
+        ndim = len(shape)
+        result = types.Array(buf.dtype, ndim, "C")
+        sig = result(buf, offset, shape)
+
+        def codegen(context, builder, signature, args):
+            buf_ty, offset_ty, shape_ty = signature.args
+            src = context.make_array(buf_ty)(context, builder, value=args[0])
+            intp = types.intp
+            start = context.cast(builder, args[1], offset_ty, intp)
+            dims = [
+                context.cast(builder, d, shape_ty.dtype, intp)
+                for d in cgutils.unpack_tuple(builder, args[2], ndim)
+            ]
+            itemsize = context.get_abi_sizeof(context.get_data_type(buf_ty.dtype))
+            strides = [context.get_constant(intp, itemsize)]
+            for d in reversed(dims[1:]):
+                strides.insert(0, builder.mul(strides[0], d))
+            dst = context.make_array(result)(context, builder)
+            populate_array(
+                dst,
+                data=cgutils.gep_inbounds(builder, src.data, start),
+                shape=dims,
+                strides=strides,
+                itemsize=context.get_constant(intp, itemsize),
+                meminfo=None,
+            )
+            return dst._getvalue()
+
+        return sig, codegen
+
+    @overload(borrowed_block, inline="always")
+    def _borrowed_block_overload(buf, offset, shape):  # pragma: no cover - compiled
+        def impl(buf, offset, shape):
+            return _borrowed_block(buf, offset, shape)
+
+        return impl
+
+    @intrinsic
+    def _compiled_generator_at(typingctx, row):  # pragma: no cover - compiled
+        """The np.random.Generator whose bit generator has the address row ``row`` (uint64)."""
+        gen_type = types.NumPyRandomGeneratorType("generator")
+        bit_type = types.NumPyRandomBitGeneratorType("bit_generator")
+        sig = gen_type(row)
+
+        def codegen(context, builder, signature, args):
+            arr = context.make_array(signature.args[0])(context, builder, value=args[0])
+            uintp = context.get_value_type(types.uintp)
+
+            def field(k):
+                ptr = cgutils.gep_inbounds(builder, arr.data, k)
+                return builder.bitcast(builder.load(ptr), uintp)
+
+            bit = cgutils.create_struct_proxy(bit_type)(context, builder)
+            bit.parent = cgutils.get_null_value(bit.parent.type)
+            bit.state_address = field(0)
+            bit.state = field(1)
+            bit.fnptr_next_uint64 = field(2)
+            bit.fnptr_next_uint32 = field(3)
+            bit.fnptr_next_double = field(4)
+            bit.bit_generator = field(5)
+            gen = cgutils.create_struct_proxy(gen_type)(context, builder)
+            gen.bit_generator = bit._getvalue()
+            gen.meminfo = cgutils.get_null_value(gen.meminfo.type)  # owns nothing
+            gen.parent = cgutils.get_null_value(gen.parent.type)
+            return gen._getvalue()
+
+        return sig, codegen
+
+    borrowed = _compiled_borrowed
+    generator_at = _compiled_generator_at
+    draw_normals = _compiled_draw_normals
+else:
+    borrowed = _identity if config.DISABLE_JIT else register_jitable(_identity)
+    if not config.DISABLE_JIT:
+        register_jitable(borrowed_block)
+    generator_at = _python_generator_at
+    draw_normals = _python_draw_normals
+
+
+class GeneratorTable:
+    """Address rows of one Generator per slot (env), read once per Generator object.
+
+    ``rows(rngs, slots)`` returns the (B, N_ADDRESS) table with the rows of ``slots`` set to
+    those generators; it holds a reference to each generator it has a row of, so the
+    addresses stay valid while the slot keeps that generator.
+    """
+
+    def __init__(self, n_slots: int) -> None:
+        self._rows = np.zeros((n_slots, N_ADDRESS), dtype=np.uint64)
+        self._owners: list[np.random.Generator | None] = [None] * n_slots
+
+    def update(self, slot: int, rng: np.random.Generator) -> None:
+        if self._owners[slot] is not rng:
+            self._rows[slot] = generator_addresses(rng)
+            self._owners[slot] = rng
+
+    @property
+    def rows(self) -> np.ndarray:
+        return self._rows
+
+    def __getstate__(self) -> dict:
+        # Addresses are meaningless in another process (or after the copy): read them again.
+        return {"n_slots": len(self._owners)}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["n_slots"])
