@@ -139,7 +139,7 @@ def test_borrowed_arrays_share_data_and_keep_writes_in_threaded_loops():
     argument of the parallel function (how simulator.py uses it)."""
     from numba import njit, prange
 
-    from usv_envs.borrow import borrowed
+    from usv_envs.numba_ext import borrowed
 
     @njit(parallel=True)
     def add(a, c):
@@ -162,7 +162,7 @@ def test_borrowed_block_is_the_reshaped_slice_compiled_and_in_python():
     shape and C strides as the Python slice-and-reshape, and writes land in the buffer."""
     from numba import njit
 
-    from usv_envs.borrow import borrowed_block
+    from usv_envs.numba_ext import borrowed_block
 
     @njit
     def cut_and_mark(buf):

@@ -105,7 +105,7 @@ def test_batched_refill_draws_numpys_normals_from_each_envs_generator(kernel):
     import pickle
 
     from usv_envs import sea
-    from usv_envs.rng_handle import GeneratorTable
+    from usv_envs.numba_ext import GeneratorTable
 
     refill_noise = getattr(sea, kernel)
 
