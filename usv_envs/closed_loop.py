@@ -20,8 +20,11 @@ from usv_envs.observer import observer_rate
 from usv_envs.params import ControllerParams
 from usv_envs.paths import base_point, offset_path_frame, offset_point
 from usv_envs.sea import sea_advance
+from usv_envs.sim_state import KIN
 
 FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
+_COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
+_COS_CHI_D, _SIN_CHI_D, _SPEED_FACTOR = KIN["cos_chi_d"], KIN["sin_chi_d"], KIN["speed_factor"]
 
 
 @njit(cache=True, inline="always")
@@ -77,9 +80,10 @@ def evaluate_env(
         psi = st_eta[b, i, 2]
         cp = math.cos(psi)
         sp = math.sin(psi)
-        kin[b, i, 0], kin[b, i, 1] = cp, sp
-        kin[b, i, 2], kin[b, i, 3] = x_d, y_d
-        kin[b, i, 4], kin[b, i, 5], kin[b, i, 6] = cd, sd, sf
+        kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI] = cp, sp
+        kin[b, i, _X_D], kin[b, i, _Y_D] = x_d, y_d
+        kin[b, i, _COS_CHI_D], kin[b, i, _SIN_CHI_D] = cd, sd
+        kin[b, i, _SPEED_FACTOR] = sf
         u_d = _surge_setpoint(g, i, st_theta[b, i], theta_0, theta_dot_0, sf)
         reference_control(
             model,

@@ -4,6 +4,8 @@ parameters of a kernel call.
 Every per-vessel float field of :class:`SimState` is a view of one flat float64 buffer, cut by
 :func:`state_views` in Python and inside the kernels alike; the kernels take the buffer whole.
 The plant, model, gains and sea of a call travel as one float64 array (:func:`pack_params`).
+Both layouts are declared once, as blocks (:mod:`usv_envs.layout`), and the views, sizes,
+packing and unpacking are generated from them.
 """
 
 from __future__ import annotations
@@ -12,10 +14,19 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-from numba.extending import register_jitable
 
 from usv_envs.control import N_CTRL
-from usv_envs.numba_ext import borrowed_block
+from usv_envs.layout import (
+    Block,
+    column_index,
+    pack_record,
+    picker,
+    record_blocks,
+    record_reader,
+    record_size,
+    size_function,
+    views_function,
+)
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import TABLE_FIELDS
 
@@ -49,21 +60,36 @@ KIN_FIELDS = (
 N_KIN = len(KIN_FIELDS)
 N_DYN = 10  # integrated per-vessel states: x, y, psi, u, v, r, mu0, mu1, mu2, theta
 
+# Columns of the per-vessel kin and record rows (the kernels read them as constants).
+KIN = column_index(KIN_FIELDS)
+RECORD = column_index(RECORD_FIELDS)
 
-class SeaKernelParams(NamedTuple):
-    """Sea parameters in the form the kernel uses (see :mod:`usv_envs.sea`)."""
+# The sea's constants of a kernel call, in the form the kernel uses (see usv_envs.sea).
+SEA_BLOCKS = (
+    Block("enabled", (), "the sea acts", kind=bool),
+    Block("phi", (2, 2), "wave-filter transition over a half step"),
+    Block("chol", (2, 2), "Cholesky factor of its unit noise covariance"),
+    Block("sqrt_q", (3,), "sqrt of the white-noise intensity per axis"),
+    Block("force_gain", (3,), "scale * m_jj * g_j * K_w [N or N m per unit x2]"),
+    Block("force_bias", (3,), "scale * m_jj * b_j [N, N, N m]"),
+)
+SeaKernelParams = NamedTuple(
+    "SeaKernelParams", [(b.name, bool if b.kind is bool else np.ndarray) for b in SEA_BLOCKS]
+)
+SeaKernelParams.__doc__ = "Sea parameters in the form the kernel uses (SEA_BLOCKS)."
 
-    enabled: bool
-    phi: np.ndarray  # (2, 2)
-    chol: np.ndarray  # (2, 2)
-    sqrt_q: np.ndarray  # (3,)
-    force_gain: np.ndarray  # (3,) scale * m_jj * g_j * K_w [N or N m per unit x2]
-    force_bias: np.ndarray  # (3,) scale * m_jj * b_j [N, N, N m]
-
-
-N_VESSEL_PARAMS = len(VesselParams._fields)
-N_GAINS = len(ControllerParams._fields)
-N_SEA_PARAMS = 1 + 4 + 4 + 3 + 3 + 3  # enabled, phi, chol, sqrt_q, force_gain, force_bias
+# The packed parameters of a kernel call: [plant, model, gains, sea] (pack_params).
+_VESSEL_BLOCKS = record_blocks(VesselParams)
+_GAIN_BLOCKS = record_blocks(ControllerParams)
+N_VESSEL_PARAMS = record_size(_VESSEL_BLOCKS)
+N_GAINS = record_size(_GAIN_BLOCKS)
+N_SEA_PARAMS = record_size(SEA_BLOCKS)
+_read_vessel = record_reader("read_vessel", VesselParams, _VESSEL_BLOCKS)
+_read_gains = record_reader("read_gains", ControllerParams, _GAIN_BLOCKS)
+_read_sea = record_reader("read_sea", SeaKernelParams, SEA_BLOCKS)
+_MODEL_AT = N_VESSEL_PARAMS
+_GAINS_AT = 2 * N_VESSEL_PARAMS
+_SEA_AT = _GAINS_AT + N_GAINS
 
 
 def pack_params(
@@ -73,122 +99,84 @@ def pack_params(
 
     numba's dispatcher types a NamedTuple argument field by field (about 1 us each call for
     these records); one array argument costs a few tens of ns. The kernel rebuilds the
-    records with :func:`_unpack_params`.
+    records with :func:`unpack_params`.
     """
-    packed = np.concatenate(
+    return np.concatenate(
         [
-            np.asarray(plant, dtype=np.float64),
-            np.asarray(model, dtype=np.float64),
-            np.asarray(gains, dtype=np.float64),
-            [1.0 if sea.enabled else 0.0],
-            np.asarray(sea.phi, dtype=np.float64).ravel(),
-            np.asarray(sea.chol, dtype=np.float64).ravel(),
-            sea.sqrt_q,
-            sea.force_gain,
-            sea.force_bias,
+            pack_record(plant, _VESSEL_BLOCKS),
+            pack_record(model, _VESSEL_BLOCKS),
+            pack_record(gains, _GAIN_BLOCKS),
+            pack_record(sea, SEA_BLOCKS),
         ]
     )
-    assert packed.shape == (2 * N_VESSEL_PARAMS + N_GAINS + N_SEA_PARAMS,)
-    return packed
-
-
-@njit(cache=True, inline="always")
-def _vessel_params(a, o):  # pragma: no cover - compiled
-    return VesselParams(
-        a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6], a[o + 7], a[o + 8],
-        a[o + 9],
-    )  # fmt: skip
 
 
 @njit(cache=True)
 def unpack_params(a):  # pragma: no cover - compiled
-    """(plant, model, gains, sea) records from a :func:`pack_params` array."""
-    plant = _vessel_params(a, 0)
-    model = _vessel_params(a, N_VESSEL_PARAMS)
-    o = 2 * N_VESSEL_PARAMS
-    gains = ControllerParams(
-        a[o], a[o + 1], a[o + 2], a[o + 3], a[o + 4], a[o + 5], a[o + 6], a[o + 7], a[o + 8],
-        a[o + 9], a[o + 10], a[o + 11], a[o + 12], a[o + 13], a[o + 14], a[o + 15], a[o + 16],
-        a[o + 17] != 0.0, int(a[o + 18]), int(a[o + 19]), int(a[o + 20]),
-    )  # fmt: skip
-    o += N_GAINS
-    # Views of the packed array, which the caller owns for the whole call: borrowed.
-    phi = borrowed_block(a, o + 1, (2, 2))
-    chol = borrowed_block(a, o + 5, (2, 2))
-    sqrt_q = borrowed_block(a, o + 9, (3,))
-    force_gain = borrowed_block(a, o + 12, (3,))
-    force_bias = borrowed_block(a, o + 15, (3,))
-    sea = SeaKernelParams(a[o] != 0.0, phi, chol, sqrt_q, force_gain, force_bias)
+    """(plant, model, gains, sea) records from a :func:`pack_params` array (the sea's arrays
+    are views of it, borrowed: the caller owns it for the whole call)."""
+    plant = _read_vessel(a, 0)
+    model = _read_vessel(a, _MODEL_AT)
+    gains = _read_gains(a, _GAINS_AT)
+    sea = _read_sea(a, _SEA_AT)
     return plant, model, gains, sea
 
 
-@register_jitable(inline="always")
-def state_views(buf, n_envs, n_vessels, max_segments):  # pragma: no cover - also compiled
-    """The float fields of :class:`SimState` (in its order, eta .. offsets) as views of one
-    flat float64 buffer of :func:`state_size` entries. Python and the kernels cut the same
-    views with this one function."""
-    b, n, s = n_envs, n_vessels, max_segments
-    o = 0
-    eta = borrowed_block(buf, o, (b, n, 3))
-    o += b * n * 3
-    nu = borrowed_block(buf, o, (b, n, 3))
-    o += b * n * 3
-    mu = borrowed_block(buf, o, (b, n, 3))
-    o += b * n * 3
-    theta = borrowed_block(buf, o, (b, n))
-    o += b * n
-    filt = borrowed_block(buf, o, (b, n, 2))
-    o += b * n * 2
-    sea = borrowed_block(buf, o, (b, n, 3, 2))
-    o += b * n * 6
-    time = borrowed_block(buf, o, (b,))
-    o += b
-    energy = borrowed_block(buf, o, (b, n))
-    o += b * n
-    ctrl = borrowed_block(buf, o, (b, n, N_CTRL))
-    o += b * n * N_CTRL
-    kin = borrowed_block(buf, o, (b, n, N_KIN))
-    o += b * n * N_KIN
-    record = borrowed_block(buf, o, (b, n, N_RECORD))
-    o += b * n * N_RECORD
-    segments = borrowed_block(buf, o, (b, s, TABLE_FIELDS))
-    o += b * s * TABLE_FIELDS
-    offsets = borrowed_block(buf, o, (b, n, 2))
-    return eta, nu, mu, theta, filt, sea, time, energy, ctrl, kin, record, segments, offsets
+# Every per-vessel float field of SimState: one block of the state buffer each.
+_DIMS = ("n_envs", "n_vessels", "max_segments")
+_B, _N, _S = _DIMS
+STATE_BLOCKS = (
+    Block("eta", (_B, _N, 3), "x [m], y [m], psi [rad]"),
+    Block("nu", (_B, _N, 3), "u [m/s], v [m/s], r [rad/s]"),
+    Block("mu", (_B, _N, 3), "observer states [N, N, N m]"),
+    Block("theta", (_B, _N), "path parameters (arc length) [m]"),
+    Block("filt", (_B, _N, 2), "r_d filter states"),
+    Block("sea", (_B, _N, 3, 2), "wave-filter states"),
+    Block("time", (_B,), "[s]"),
+    Block("energy", (_B, _N), "int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt [s]"),
+    Block("ctrl", (_B, _N, N_CTRL), "controller output at the current state (CTRL_FIELDS)"),
+    Block("kin", (_B, _N, N_KIN), "geometry at the current state (KIN_FIELDS)"),
+    Block("record", (_B, _N, N_RECORD), "records of the last physics step (RECORD_FIELDS)"),
+    Block("segments", (_B, _S, TABLE_FIELDS), "path segment tables (paths.segment_table)"),
+    Block("offsets", (_B, _N, 2), "formation offsets [m]"),
+)
+STATE_FIELDS = tuple(b.name for b in STATE_BLOCKS)
+state_views = views_function(
+    "state_views",
+    STATE_BLOCKS,
+    _DIMS,
+    "The float fields of SimState (STATE_BLOCKS) as views of one flat float64 buffer of "
+    "state_size entries. Python and the kernels cut the same views with this one function.",
+)
+state_size = size_function(STATE_BLOCKS, _DIMS)
 
 
-def state_size(n_envs: int, n_vessels: int, max_segments: int) -> int:
-    """Length of the buffer :func:`state_views` cuts."""
-    per_vessel = 3 + 3 + 3 + 1 + 2 + 6 + 1 + N_CTRL + N_KIN + N_RECORD + 2
-    return n_envs * (n_vessels * per_vessel + 1 + max_segments * TABLE_FIELDS)
+def state_picker(*names: str):
+    """A jitable ``f(views)`` returning the named :func:`state_views` entries, in order."""
+    return picker(STATE_BLOCKS, names)
 
 
-class SimState(NamedTuple):
+_SimStateFields = NamedTuple(
+    "_SimStateFields",
+    [(name, np.ndarray) for name in STATE_FIELDS]
+    + [("n_segments", np.ndarray), ("buf", np.ndarray)],
+)
+
+
+class SimState(_SimStateFields):
     """All mutable arrays of a batch of formation simulations (B envs x N vessels).
 
-    The float fields are views of ``buf`` (:func:`state_views`), which is what the kernels
-    receive: build states with :meth:`empty` or :meth:`copy`, and write into the fields.
+    The float fields (``STATE_BLOCKS``: eta, nu, mu, theta, filt, sea, time, energy, ctrl,
+    kin, record, segments, offsets) are views of ``buf`` (:func:`state_views`), which is
+    what the kernels receive: build states with :meth:`empty` or :meth:`copy`, and write
+    into the fields. ``n_segments`` (B,) int64 counts each env's path segments.
 
     ``ctrl`` and ``kin`` always describe the current state: :func:`initialise` and every
     :func:`advance` leave them so, and the next advance starts from them. Change positions,
     velocities or theta only through those two functions.
     """
 
-    eta: np.ndarray  # (B, N, 3) x [m], y [m], psi [rad]
-    nu: np.ndarray  # (B, N, 3) u [m/s], v [m/s], r [rad/s]
-    mu: np.ndarray  # (B, N, 3) observer states [N, N, N m]
-    theta: np.ndarray  # (B, N) path parameters (arc length) [m]
-    filt: np.ndarray  # (B, N, 2) r_d filter states
-    sea: np.ndarray  # (B, N, 3, 2) wave-filter states
-    time: np.ndarray  # (B,) [s]
-    energy: np.ndarray  # (B, N) int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt [s]
-    ctrl: np.ndarray  # (B, N, N_CTRL) controller output at the current state
-    kin: np.ndarray  # (B, N, N_KIN) geometry at the current state (KIN_FIELDS)
-    record: np.ndarray  # (B, N, N_RECORD) records of the last physics step
-    segments: np.ndarray  # (B, S, TABLE_FIELDS) path segment tables (padded; paths.segment_table)
-    offsets: np.ndarray  # (B, N, 2) formation offsets [m]
-    n_segments: np.ndarray  # (B,) int64
-    buf: np.ndarray  # every float field above, flat
+    __slots__ = ()
 
     @classmethod
     def empty(cls, n_envs: int, n_vessels: int, max_segments: int) -> SimState:
@@ -223,17 +211,18 @@ class SimState(NamedTuple):
         return new
 
 
-@register_jitable(inline="always")
-def work_views(work, n_envs):  # pragma: no cover - also compiled
-    """Scratch space of the kernel per env: RK4 start and stage states (B, 2, N_DYN), stage
-    derivatives (B, 4, N_DYN) and sea forces at t, t + dt/2, t + dt (B, 3, 3)."""
-    b = n_envs
-    y = borrowed_block(work, 0, (b, 2, N_DYN))
-    k = borrowed_block(work, b * 2 * N_DYN, (b, 4, N_DYN))
-    te = borrowed_block(work, b * 6 * N_DYN, (b, 3, 3))
-    return y, k, te
+# Scratch space of the physics kernel, per env.
+WORK_BLOCKS = (
+    Block("y", (_B, 2, N_DYN), "RK4 start and stage states"),
+    Block("k", (_B, 4, N_DYN), "RK4 stage derivatives"),
+    Block("te", (_B, 3, 3), "sea forces at t, t + dt/2, t + dt [N, N, N m]"),
+)
+work_views = views_function(
+    "work_views", WORK_BLOCKS, (_B,), "The kernel's scratch (WORK_BLOCKS) as views of work."
+)
+_work_size = size_function(WORK_BLOCKS, (_B,))
 
 
 def work_arrays(n_envs: int) -> np.ndarray:
     """Scratch space of :func:`advance` for n_envs envs (flat; :func:`work_views`)."""
-    return np.zeros(n_envs * (6 * N_DYN + 9))
+    return np.zeros(_work_size(n_envs))

@@ -34,13 +34,22 @@ from usv_envs.observer import lumped_disturbance, observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import offset_path_tangent
 from usv_envs.sim_state import (
+    KIN,
     N_DYN,
     N_RECORD,
+    RECORD,
     SimState,
+    state_picker,
     state_views,
     unpack_params,
     work_views,
 )
+
+# Columns of the kin and record rows (sim_state.KIN_FIELDS, RECORD_FIELDS).
+_COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
+_COS_CHI_D, _SIN_CHI_D, _SPEED_FACTOR = KIN["cos_chi_d"], KIN["sin_chi_d"], KIN["speed_factor"]
+_TAU_U, _TAU_R = RECORD["tau_u"], RECORD["tau_r"]
+_LUMPED, _HAT, _EXT = RECORD["lumped_u"], RECORD["hat_u"], RECORD["ext_u"]  # u, v, r follow
 
 
 def _compiled_body(parallel: bool):
@@ -143,14 +152,17 @@ def _compiled_body(parallel: bool):
                         if stage == 0:
                             for j in range(N_DYN):
                                 yt[j] = y0[j]
-                            cp, sp = kin[b, i, 0], kin[b, i, 1]
-                            x_d, y_d = kin[b, i, 2], kin[b, i, 3]
-                            cd, sd, sf = kin[b, i, 4], kin[b, i, 5], kin[b, i, 6]
+                            cp, sp = kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
+                            x_d, y_d = kin[b, i, _X_D], kin[b, i, _Y_D]
+                            cd, sd = kin[b, i, _COS_CHI_D], kin[b, i, _SIN_CHI_D]
+                            sf = kin[b, i, _SPEED_FACTOR]
                         else:
                             c = 0.5 * dt if stage < 3 else dt
                             for j in range(N_DYN):
                                 yt[j] = y0[j] + c * k[stage - 1, j]
-                            cp, sp = rotated(kin[b, i, 0], kin[b, i, 1], c * k[stage - 1, 2], yt[2])
+                            cp, sp = rotated(
+                                kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], c * k[stage - 1, 2], yt[2]
+                            )
                             x_d, y_d, cd, sd, sf = offset_path_tangent(
                                 seg_b, nseg[b], yt[9], ox, oy, frame
                             )
@@ -176,18 +188,23 @@ def _compiled_body(parallel: bool):
                             stage,
                         )
                     if last:  # records of the call's last physics step, at its start
-                        record[b, i, 0] = tau_u
-                        record[b, i, 1] = tau_r
+                        record[b, i, _TAU_U] = tau_u
+                        record[b, i, _TAU_R] = tau_r
                         l0, l1, l2 = lumped_disturbance(
                             model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
                         )
-                        record[b, i, 2], record[b, i, 3], record[b, i, 4] = l0, l1, l2
+                        record[b, i, _LUMPED], record[b, i, _LUMPED + 1] = l0, l1
+                        record[b, i, _LUMPED + 2] = l2
                         e0, e1, e2 = observer_estimate(
                             model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5]
                         )
-                        record[b, i, 5], record[b, i, 6], record[b, i, 7] = e0, e1, e2
+                        record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = (
+                            e0,
+                            e1,
+                            e2,
+                        )
                         for j in range(3):
-                            record[b, i, 8 + j] = te[0, j]
+                            record[b, i, _EXT + j] = te[0, j]
                     for j in range(N_DYN):
                         y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                     st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
@@ -264,6 +281,11 @@ _advance = _compiled_entry(False)
 _advance_parallel = _compiled_entry(True)
 
 
+_init_state = state_picker(
+    "eta", "nu", "mu", "theta", "filt", "ctrl", "kin", "record", "segments", "offsets"
+)
+
+
 @njit(cache=True)
 def _initialise(
     model, g, buf, nseg, n_vessels, max_segments, envs, use_offset
@@ -273,8 +295,7 @@ def _initialise(
     with literal flags the inlined evaluations compiled into a step 8 % slower at 1024 envs,
     measured against this form)."""
     st = state_views(buf, nseg.shape[0], n_vessels, max_segments)
-    st_eta, st_nu, st_mu, st_theta, st_filt = st[0], st[1], st[2], st[3], st[4]
-    ctrl, kin, record, seg, offsets = st[8], st[9], st[10], st[11], st[12]
+    st_eta, st_nu, st_mu, st_theta, st_filt, ctrl, kin, record, seg, offsets = _init_state(st)
     n = n_vessels
     no_offset = np.zeros((1, 1, 2))
     for b in envs:

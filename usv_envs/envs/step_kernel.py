@@ -23,8 +23,9 @@ from numba.extending import register_jitable
 from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.features_kernel import compute_features
 from usv_envs.envs.info import gather_info
+from usv_envs.layout import Block, size_function, views_function
 from usv_envs.numba_ext import borrowed_block
-from usv_envs.sim_state import state_views
+from usv_envs.sim_state import state_picker, state_views
 from usv_envs.simulator import _advance
 
 # Scalars at the head of the packed constants, in this order; the arrays follow.
@@ -105,25 +106,27 @@ def _step_constants(c):  # pragma: no cover - compiled
     )
 
 
-def action_buffer_size(n_envs: int, n_vessels: int) -> int:
-    """Length of the buffer :func:`action_views` cuts."""
-    return 8 * n_envs * n_vessels
+# The step's action bookkeeping, views of one flat float64 buffer (see StepPipeline).
+ACTION_BLOCKS = (
+    Block("last_action", ("n_envs", "n_vessels", 2), "the previous (clipped) actions [-]"),
+    Block("tau", ("n_envs", "n_vessels", 2), "offset applied over the step [N, N m]"),
+    Block("change", ("n_envs", "n_vessels", 2), "action minus previous action [-]"),
+    Block("energy_prev", ("n_envs", "n_vessels"), "energy integral at the last step [s]"),
+    Block("energy_rate", ("n_envs", "n_vessels"), "energy over the last step / its period [-]"),
+)
+action_views = views_function(
+    "action_views",
+    ACTION_BLOCKS,
+    ("n_envs", "n_vessels"),
+    "The action bookkeeping (ACTION_BLOCKS) as views of one flat float64 buffer. Python and "
+    "the kernel cut the same views with this one function.",
+)
+action_buffer_size = size_function(ACTION_BLOCKS, ("n_envs", "n_vessels"))
 
 
-@register_jitable(inline="always")
-def action_views(buf, n_envs, n_vessels):  # pragma: no cover - also compiled
-    """The step's action bookkeeping as views of one flat float64 buffer: last_action, tau,
-    change (B, N, 2) and energy_prev, energy_rate (B, N) (see StepPipeline). Python and the
-    kernel cut the same views with this one function."""
-    b, n = n_envs, n_vessels
-    m = b * n
-    last_action = borrowed_block(buf, 0, (b, n, 2))
-    tau = borrowed_block(buf, 2 * m, (b, n, 2))
-    change = borrowed_block(buf, 4 * m, (b, n, 2))
-    energy_prev = borrowed_block(buf, 6 * m, (b, n))
-    energy_rate = borrowed_block(buf, 7 * m, (b, n))
-    return last_action, tau, change, energy_prev, energy_rate
-
+_feature_state = state_picker(
+    "eta", "nu", "mu", "theta", "time", "energy", "ctrl", "record", "segments", "offsets"
+)
 
 # env_step's status codes. Both refusals come before any write: the call changed nothing.
 STEP_DONE = 0
@@ -214,8 +217,7 @@ def env_step(
         max_segments,
     )
     st = state_views(buf, n_envs, n_vessels, max_segments)
-    eta, nu, mu, theta, time, energy = st[0], st[1], st[2], st[3], st[6], st[7]
-    ctrl, record, seg, offsets = st[8], st[10], st[11], st[12]
+    eta, nu, mu, theta, time, energy, ctrl, record, seg, offsets = _feature_state(st)
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
     compute_features(
         eta,

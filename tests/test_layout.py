@@ -1,0 +1,79 @@
+"""The flat layouts generated from their declarations (usv_envs.layout)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+from usv_envs.layout import Block, picker, size_function, views_function
+from usv_envs.params import VesselParams, controller_params
+from usv_envs.sim_state import (
+    STATE_BLOCKS,
+    SeaKernelParams,
+    SimState,
+    pack_params,
+    state_size,
+    unpack_params,
+)
+
+BLOCKS = (Block("a", ("n", 2), "first"), Block("b", (3,), "second"), Block("c", ("n",), "third"))
+views = views_function("example_views", BLOCKS, ("n",), "Example views.")
+pick = picker(BLOCKS, ("c", "a"))
+
+
+@njit
+def _compiled(buf, n):
+    a, b, c = views(buf, n)
+    c2, a2 = pick((a, b, c))
+    return a.sum(), b.sum(), c.sum(), c2.shape[0], a2.shape[1]
+
+
+def test_views_cut_consecutive_blocks_in_python_and_compiled():
+    n = 4
+    buf = np.arange(float(size_function(BLOCKS, ("n",))(n)))
+    assert buf.size == 4 * 2 + 3 + 4
+    a, b, c = views(buf, n)
+    np.testing.assert_array_equal(a, buf[:8].reshape(4, 2))
+    np.testing.assert_array_equal(b, buf[8:11])
+    np.testing.assert_array_equal(c, buf[11:])
+    a[0, 0] = 100.0  # a view, not a copy
+    assert buf[0] == 100.0
+    assert _compiled(buf, n) == (a.sum(), b.sum(), c.sum(), 4, 2)
+
+
+def test_declarations_are_checked():
+    with pytest.raises(ValueError, match="dimension 'm'"):
+        views_function("bad", (Block("x", ("m",)),), ("n",), "")
+    with pytest.raises(ValueError, match="no block 'z'"):
+        picker(BLOCKS, ("z",))
+
+
+def test_the_state_fields_are_the_declared_blocks():
+    st = SimState.empty(2, 3, 4)
+    dims = {"n_envs": 2, "n_vessels": 3, "max_segments": 4}
+    for block in STATE_BLOCKS:
+        shape = tuple(dims.get(d, d) for d in block.shape)
+        assert getattr(st, block.name).shape == shape, block.name
+        assert np.shares_memory(getattr(st, block.name), st.buf)
+    assert st.buf.size == state_size(2, 3, 4)
+
+
+def test_packed_parameters_read_back_as_the_records():
+    plant = VesselParams()
+    model = plant.scaled(0.9, 1.1)
+    gains = controller_params(heading_law="printed", rd_source="numerical", k_s=0.3)
+    sea = SeaKernelParams(
+        True,
+        np.array([[0.9, 0.1], [-0.2, 0.8]]),
+        np.array([[1.0, 0.0], [0.5, 0.7]]),
+        np.array([0.1, 0.2, 0.3]),
+        np.array([1.0, 2.0, 3.0]),
+        np.array([-1.0, 0.0, 1.0]),
+    )
+    p, m, g, s = unpack_params(pack_params(plant, model, gains, sea))
+    assert p == plant and m == model
+    assert g == gains and isinstance(g.observer, bool) and isinstance(g.rd_source, int)
+    assert s.enabled is True
+    for name in ("phi", "chol", "sqrt_q", "force_gain", "force_bias"):
+        np.testing.assert_array_equal(getattr(s, name), getattr(sea, name))
