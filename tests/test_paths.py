@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from usv_envs.paths import Path, line_path, make_path, paper_path, uturn_path, waypoint_path
+from usv_envs.path_library import line_path, make_path, paper_path, uturn_path, waypoint_path
+from usv_envs.paths import Path
 
 
 def test_paper_path_reconstruction_a():

@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 from usv_envs.dynamics import plant_rk4
 from usv_envs.guidance import frenet_errors, los_heading
 from usv_envs.params import VesselParams
-from usv_envs.paths import waypoint_path, wrap
+from usv_envs.path_library import waypoint_path
+from usv_envs.paths import wrap
 from usv_envs.sea import sea_params, simulate_sea
 
 FAST = settings(max_examples=40, deadline=None)

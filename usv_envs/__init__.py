@@ -17,7 +17,8 @@ from usv_envs.envs.scenario_base import Scenario
 from usv_envs.envs.vector import FormationVectorEnv
 from usv_envs.formation_sim import FormationSim, SimConfig, default_offsets
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
-from usv_envs.paths import Path, line_path, make_path, paper_path, uturn_path, waypoint_path
+from usv_envs.path_library import line_path, make_path, paper_path, uturn_path, waypoint_path
+from usv_envs.paths import Path
 from usv_envs.registration import ENV_IDS, register_envs
 from usv_envs.sea import SeaParams, sea_params
 

@@ -16,7 +16,8 @@ import numpy as np
 from usv_envs.control import CTRL_FIELDS, C
 from usv_envs.numba_ext import GeneratorTable
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
-from usv_envs.paths import Path, paper_path
+from usv_envs.path_library import paper_path
+from usv_envs.paths import Path
 from usv_envs.sea import (
     SeaParams,
     initial_sea_state,

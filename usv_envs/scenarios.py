@@ -9,7 +9,8 @@ import numpy as np
 
 from usv_envs.formation_sim import PAPER_OFFSETS, SimConfig, default_offsets
 from usv_envs.params import controller_params, model_pair
-from usv_envs.paths import Path, make_path
+from usv_envs.path_library import make_path
+from usv_envs.paths import Path
 from usv_envs.sea import sea_params
 
 PAPER_ETA0 = (-1000.0, 200.0, 0.0)  # all vessels start here [m, m, rad]

@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from usv_envs.paths import PATHS, Path, make_path
+from usv_envs.path_library import PATHS, make_path
+from usv_envs.paths import Path
 
 
 class ConfigError(ValueError, TypeError):

@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from usv_envs.formation_sim import default_offsets
-from usv_envs.paths import Path, make_path
+from usv_envs.path_library import make_path
+from usv_envs.paths import Path
 
 if TYPE_CHECKING:
     from usv_envs.envs.config import EnvConfig
