@@ -61,50 +61,22 @@ class FormationParallelEnv(ParallelEnv):
     ## Observation Space
 
     Per agent ``Box(-10, 10, (obs_dim,), float32)``, in the agent's own frame, clipped to
-    [-10, 10] (``env.unwrapped.observation_names`` lists them):
-
-    | entries | meaning | scale |
-    |---|---|---|
-    | cross_track, along_track | y_e, x_e on the vessel's own offset path | / E |
-    | sin/cos_heading_error | psi - psi_d (LOS desired heading) | - |
-    | sin/cos_heading_to_path | psi - chi_d (path tangent) | - |
-    | surge_error | u - u_d | / 2 m/s |
-    | surge, sway, yaw_rate | u, v, r | / 8 m/s, 2 m/s, 0.5 rad/s |
-    | curvature_{d}m | curvature at theta + d, each d in ``lookahead`` | x 200 m |
-    | formation_error_fwd/left | offset from the leader's structure point | / E |
-    | path_lag_to_leader, path_lag_to_team | theta_0 - theta_i, mean(theta) - theta_i (if
-      ``observe_coordination``) | / E |
-    | leader_path_rate | theta_dot_0 (if ``observe_coordination``) | / 8 m/s |
-    | speed_factor_{d}m | abs(dp_i/ds) - 1 of the own offset path at theta + d (if
-      ``observe_coordination``): how much faster than the structure point to run | - |
-    | neighbour{k}_fwd/left | other vessel k (index order), relative position | / 200 m |
-    | neighbour{k}_vfwd/vleft | its relative velocity | / 5 m/s |
-    | last_thrust, last_torque | the previous action | - |
-    | disturbance_estimate_u/v/r | observer estimate (if observed) | / 1, 1, 10 kN(m) |
-    | reference_thrust/torque | tau_ref / limits (residual mode only) | - |
-
-    E is ``error_obs_scale`` (50 m by default; a smaller one resolves sub-metre errors
-    better, at the cost of saturating at 10 E).
+    [-10, 10]: the vessel's own path errors, heading errors, surge error and velocities, the
+    path curvature ahead, its formation error, its neighbours' relative positions and
+    velocities, its last action, and, as options allow, coordination terms, the observer's
+    disturbance estimate and the reference input. ``env.unwrapped.observation_names`` lists
+    the entries; docs/environment.md#observations gives each one's meaning and scale.
 
     ``state()`` concatenates all agents' observations and the elapsed episode fraction, for
     centralised critics (``state_space``).
 
     ## Rewards
 
-    Per agent and env step, a sum of named terms, each reported in ``info`` as
-    ``reward_<term>`` (they add up to the reward):
-
-    * ``cross_track`` = -w_cross_track min(|y_e| / 10 m, 10)
-    * ``along_track`` = -w_along_track min(|x_e| / 10 m, 10)
-    * ``formation`` = -w_formation min(e_f / 10 m, 10), e_f the formation error
-    * ``speed`` = -w_speed min(|u - u_d| / 1 m/s, 10)
-    * ``effort`` = -w_effort mean over the step of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2
-    * ``action_rate`` = -w_action_rate |a - a_prev|^2 / 2 (smoothness; weight 0 by default)
-    * ``team`` = -w_team mean over vessels of min(e_f / 10 m, 10) (shared)
-    * ``progress`` = +w_progress clip(theta_dot / 8 m/s, -1, 1), progress along the path
-      (weight 0 by default; without it a full-mode agent learns to stop)
-    * ``alive`` = +w_alive on every step that does not terminate (weight 0 by default)
-    * ``termination`` = -termination_penalty on the step that terminates the episode
+    Per agent and env step, a sum of weighted named terms (``usv_envs.envs.features.
+    REWARD_TERMS``: cross_track, along_track, formation, speed, effort, action_rate, team,
+    progress, alive, termination), each reported in ``info`` as ``reward_<term>`` (they add
+    up to the reward) and weighted by the argument ``w_<term>``; docs/environment.md#rewards
+    gives the formulas.
 
     ## Starting State
 
