@@ -20,12 +20,20 @@ README = ROOT / "README.md"
 
 
 def generated_blocks() -> dict[str, str]:
+    from usv_envs.envs import terms
     from usv_envs.envs.config import EnvConfig
-    from usv_envs.envs.features import observation_names
 
-    names = observation_names(EnvConfig())
+    cfg = EnvConfig()
+    names = terms.observation_names(cfg)
     listing = ", ".join(f"`{n}`" for n in names) + f" ({len(names)} entries)\n"
-    return {"arguments": EnvConfig.arguments_table(), "observations": listing}
+    defaults = {row.weight: getattr(cfg, row.weight) for row in terms.REWARDS}
+    return {
+        "arguments": EnvConfig.arguments_table(),
+        "observations": listing,
+        "observation-table": terms.observation_table(),
+        "reward-table": terms.reward_table(defaults),
+        "termination-table": terms.termination_table(),
+    }
 
 
 def _block(name: str) -> re.Pattern:

@@ -9,8 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from usv_envs.envs.config_checks import WEIGHTS, Checker, ConfigError, plain, short_repr
+from usv_envs.envs.config_checks import Checker, ConfigError, plain, short_repr
 from usv_envs.envs.scenario_base import Scenario
+from usv_envs.envs.terms import WEIGHT_KEYS
 from usv_envs.params import MODEL_ERROR_SIDES, OFFSET_FRAMES, RD_SOURCES
 
 SCENARIOS = ("paper", "random")
@@ -189,7 +190,7 @@ class EnvConfig:
         check.integer("n_vessels", 1)
         for name, options in self._choices():
             check.choice(name, options)
-        for name in ("sea_scale", "sync_gain", *WEIGHTS):
+        for name in ("sea_scale", "sync_gain", *WEIGHT_KEYS):
             check.number(name, 0.0)
         for name in ("mass_factor", "damping_factor", "max_thrust", "max_torque", "dt"):
             check.number(name, 0.0, strict=True)

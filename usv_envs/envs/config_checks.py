@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from usv_envs.envs.terms import WEIGHT_KEYS
 from usv_envs.path_library import PATHS, make_path
 from usv_envs.paths import Path
 
@@ -47,18 +48,6 @@ def _tuples(value: Any) -> Any:
     return tuple(map(_tuples, value)) if isinstance(value, list) else value
 
 
-WEIGHTS = (
-    "w_cross_track",
-    "w_along_track",
-    "w_formation",
-    "w_speed",
-    "w_effort",
-    "w_action_rate",
-    "w_team",
-    "w_progress",
-    "w_alive",
-    "termination_penalty",
-)
 MAX_PATH_LENGTH = 200_000.0  # [m]: a path's projection grid grows with its length
 # Upper bounds (argument, limit, why): beyond them a reset or step would not fit in memory
 # or time, or a reward would overflow.
@@ -75,7 +64,7 @@ LIMITS = (
     ("max_thrust", 1e8, "N"),
     ("max_torque", 1e9, "N m"),
     ("sync_gain", 1e3, "1/s"),
-    *((name, 1e6, "so that every reward stays finite") for name in WEIGHTS),
+    *((name, 1e6, "so that every reward stays finite") for name in WEIGHT_KEYS),
 )
 
 

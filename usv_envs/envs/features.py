@@ -9,60 +9,46 @@ from __future__ import annotations
 import numpy as np
 
 from usv_envs.envs.config import EnvConfig
-from usv_envs.envs.config_checks import WEIGHTS
+from usv_envs.envs.terms import (
+    DIST_SCALE,
+    KAPPA_SCALE,
+    NBR_POS_SCALE,
+    NBR_VEL_SCALE,
+    OBS_LIMIT,
+    OVERSPEED,
+    PROGRESS_MAX,
+    PROGRESS_MIN,
+    R_SCALE,
+    REWARD_CLIP,
+    REWARD_ERR_SCALE,
+    REWARD_SPEED_SCALE,
+    REWARD_TERMS,
+    SPIN_OUT_RATE,
+    SURGE_ERR_SCALE,
+    TERM_INDEX,
+    TERMINATION_REASONS,
+    U_SCALE,
+    V_SCALE,
+    WEIGHT_KEYS,
+    observation_names,
+    termination_reason,
+)
 from usv_envs.formation_sim import FormationSim
 from usv_envs.paths import curvature_preview, speed_factor_preview
 
-# Normalisation scales (documented in the env docstring); path and formation errors use the
-# error_obs_scale option.
-NBR_POS_SCALE = 200.0  # neighbour relative positions [m]
-NBR_VEL_SCALE = 5.0  # neighbour relative velocities [m/s]
-U_SCALE = 8.0  # surge [m/s]
-V_SCALE = 2.0  # sway [m/s]
-R_SCALE = 0.5  # yaw rate [rad/s]
-SURGE_ERR_SCALE = 2.0  # surge error [m/s]
-KAPPA_SCALE = 200.0  # curvature x 200 m (the paper's radius) [-]
-DIST_SCALE = np.array([1000.0, 1000.0, 10000.0])  # observer estimate [N, N, N m]
-OBS_LIMIT = 10.0  # every observation is clipped to [-10, 10]
-
-# Reward scales: each term is -w * min(error / scale, REWARD_CLIP).
-REWARD_ERR_SCALE = 10.0  # [m]
-REWARD_SPEED_SCALE = 1.0  # [m/s]
-REWARD_CLIP = 10.0
-PROGRESS_MIN, PROGRESS_MAX = -1.0, 1.0  # progress term: path-parameter rate / 8 m/s, clipped
-
-# Termination thresholds.
-SPIN_OUT_RATE = 1.5  # |r| above this is a spin-out [rad/s]
-OVERSPEED = 25.0  # |(u, v)| above this is a blow-up [m/s]
-# Names of the integer codes of info["termination_reason"] (0: the episode goes on).
-TERMINATION_REASONS = ("", "corridor", "spin_out", "overspeed", "non_finite")
-
-
-def termination_reason(code: int) -> str:
-    """The name of ``info["termination_reason"]`` code ``code`` ("" for 0, no termination)."""
-    if isinstance(code, bool) or not 0 <= int(code) < len(TERMINATION_REASONS):
-        raise ValueError(
-            f"termination reason codes are 0..{len(TERMINATION_REASONS) - 1}, got {code!r}"
-        )
-    return TERMINATION_REASONS[int(code)]
-
-
-REWARD_TERMS = (
-    "cross_track",
-    "along_track",
-    "formation",
-    "speed",
-    "effort",
-    "action_rate",
-    "team",
-    "progress",
-    "alive",
-    "termination",
-)
-TERM_INDEX = {name: k for k, name in enumerate(REWARD_TERMS)}
-# The env argument that weights each reward term, in REWARD_TERMS order (declared with the
-# arguments; a test pairs them).
-WEIGHT_KEYS = WEIGHTS
+# Re-exported: the table of usv_envs.envs.terms declares them.
+__all__ = [
+    "OBS_LIMIT",
+    "REWARD_TERMS",
+    "SCALES",
+    "SCALE_INDEX",
+    "TERMINATION_REASONS",
+    "TERM_INDEX",
+    "WEIGHT_KEYS",
+    "Features",
+    "observation_names",
+    "termination_reason",
+]
 
 # The scale vector of the compiled features, declared once: (name, value), None for the env's
 # error_obs_scale. The kernel reads entries by name (SCALE_INDEX).
@@ -88,37 +74,6 @@ SCALES = (
     ("progress_max", PROGRESS_MAX),
 )
 SCALE_INDEX = {name: k for k, (name, _) in enumerate(SCALES)}
-
-
-def observation_names(cfg: EnvConfig) -> list[str]:
-    """Names of the per-agent observation entries, in order."""
-    names = ["cross_track", "along_track", "sin_heading_error", "cos_heading_error"]
-    names += [
-        "sin_heading_to_path",
-        "cos_heading_to_path",
-        "surge_error",
-        "surge",
-        "sway",
-        "yaw_rate",
-    ]
-    names += [f"curvature_{d:g}m" for d in cfg.lookahead]
-    names += ["formation_error_fwd", "formation_error_left"]
-    if cfg.observe_coordination:
-        names += ["path_lag_to_leader", "path_lag_to_team", "leader_path_rate"]
-        names += [f"speed_factor_{d:g}m" for d in cfg.lookahead]
-    for k in range(1, cfg.n_vessels):
-        names += [
-            f"neighbour{k}_fwd",
-            f"neighbour{k}_left",
-            f"neighbour{k}_vfwd",
-            f"neighbour{k}_vleft",
-        ]
-    names += ["last_thrust", "last_torque"]
-    if cfg.observe_disturbance_estimate:
-        names += ["disturbance_estimate_u", "disturbance_estimate_v", "disturbance_estimate_r"]
-    if cfg.action_mode == "residual":
-        names += ["reference_thrust", "reference_torque"]
-    return names
 
 
 BACKENDS = ("numba", "numpy")
@@ -352,15 +307,16 @@ class Features:
         n_envs = st.eta.shape[0]
         reason = np.zeros(n_envs, dtype=np.int64)
         vessel = np.full(n_envs, -1, dtype=np.int64)
+        code = TERMINATION_REASONS.index
         checks = []
         if self.cfg.corridor is not None:
-            checks.append((1, np.abs(sim.ctrl("y_e")) > self.cfg.corridor))
-        checks.append((2, np.abs(st.nu[..., 2]) > SPIN_OUT_RATE))
-        checks.append((3, np.hypot(st.nu[..., 0], st.nu[..., 1]) > OVERSPEED))
+            checks.append((code("corridor"), np.abs(sim.ctrl("y_e")) > self.cfg.corridor))
+        checks.append((code("spin_out"), np.abs(st.nu[..., 2]) > SPIN_OUT_RATE))
+        checks.append((code("overspeed"), np.hypot(st.nu[..., 0], st.nu[..., 1]) > OVERSPEED))
         finite = (
             np.isfinite(st.eta).all(-1) & np.isfinite(st.nu).all(-1) & np.isfinite(st.mu).all(-1)
         )
-        checks.append((4, ~finite))
+        checks.append((code("non_finite"), ~finite))
         for code, bad in checks:  # later checks (more severe) win
             hit = bad.any(axis=1)
             reason[hit] = code
