@@ -57,3 +57,13 @@ def test_builtin_scenarios_are_scenario_objects():
     for name, cls in (("paper", usv_envs.PaperScenario), ("random", usv_envs.RandomScenario)):
         cfg = formation_v0.parallel_env(scenario=name).cfg
         assert isinstance(cfg.scenario_object, cls) and cfg.scenario_object.name == name
+
+
+def test_custom_terms_example_runs(capsys):
+    namespace: dict = {"__name__": "example"}
+    exec(compile(_example("terms"), str(DOC), "exec"), namespace)
+    env, venv = namespace["env"], namespace["venv"]
+    assert env.observation_names[-1] == "leader_distance"
+    assert env.observation_space("usv_0").shape == (len(env.observation_names),)
+    assert venv.single_observation_space.shape == (3, len(env.observation_names))
+    assert capsys.readouterr().out.startswith("leader_distance ")

@@ -11,6 +11,7 @@ from usv_envs.envs import (
     USVPathFollowingEnv,
 )
 from usv_envs.envs.agent_vector import AgentVectorEnv
+from usv_envs.envs.custom_terms import ObservationTerm, RewardTerm, TermContext
 from usv_envs.envs.features import TERMINATION_REASONS, termination_reason
 from usv_envs.envs.scenario import PaperScenario, RandomScenario
 from usv_envs.envs.scenario_base import Scenario
@@ -36,12 +37,15 @@ __all__ = [
     "FormationParallelEnv",
     "FormationSim",
     "FormationVectorEnv",
+    "ObservationTerm",
     "PaperScenario",
     "Path",
     "RandomScenario",
+    "RewardTerm",
     "Scenario",
     "SeaParams",
     "SimConfig",
+    "TermContext",
     "USVFormationEnv",
     "USVPathFollowingEnv",
     "VesselParams",

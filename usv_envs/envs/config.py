@@ -97,6 +97,10 @@ class EnvConfig:
     diagnostics: bool = _arg(True, "per-step info diagnostics; False: termination entries only")
     num_threads: int = _arg(1, "numba threads over sub-envs (vector env); keep 1 beside torch")
     backend: str = _arg("numba", "observations and rewards: `numba` or the `numpy` reference")
+    observation_terms: tuple = _arg(
+        (), "your own observation entries: `ObservationTerm`s, after the built-in ones"
+    )
+    reward_terms: tuple = _arg((), "your own reward terms: `RewardTerm`s, added to the reward")
 
     # ------------------------------------------------------------------ derived
     @property
@@ -173,6 +177,9 @@ class EnvConfig:
                 f"{', '.join(short_repr(k) for k in unknown)}; valid arguments: {valid})"
             )
         kwargs = {key: plain(value) for key, value in kwargs.items()}
+        for key in ("observation_terms", "reward_terms"):  # a list of terms is a tuple here
+            if isinstance(kwargs.get(key), list):
+                kwargs[key] = tuple(kwargs[key])
         for key, value in fixed.items():
             if key in kwargs and kwargs[key] != value:
                 raise ConfigError(
@@ -220,6 +227,12 @@ class EnvConfig:
         check.offsets("formation", self.n_vessels)
         check.limits()
         check.path("path")
+        from usv_envs.envs.custom_terms import check_terms
+        from usv_envs.envs.terms import observation_names
+
+        why = check_terms(self, observation_names(self))
+        if why is not None:
+            raise ConfigError(why)
 
     def _choices(self) -> list[tuple[str, Sequence[str]]]:
         choices = [] if isinstance(self.scenario, Scenario) else [("scenario", SCENARIOS)]

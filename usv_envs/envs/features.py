@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from usv_envs.envs.config import EnvConfig
+from usv_envs.envs.custom_terms import CustomTerms, TermContext
 from usv_envs.envs.terms import (
     DIST_SCALE,
     KAPPA_SCALE,
@@ -91,7 +92,9 @@ class Features:
             raise ValueError(f"backend {backend!r} is not one of {list(BACKENDS)}")
         self.backend = backend
         self.cfg = cfg
-        self.names = observation_names(cfg)
+        builtin = observation_names(cfg)
+        self.custom = CustomTerms(cfg, n_envs, first_entry=len(builtin))
+        self.names = builtin + self.custom.names
         self.obs_dim = len(self.names)
         n = cfg.n_vessels
         self._lookahead = np.asarray(cfg.lookahead, dtype=np.float64)
@@ -151,7 +154,13 @@ class Features:
             terminated, reason, vessel = self.termination(sim)
             named = self.rewards(sim, energy_rate, action_change, terminated)
             terms = np.stack([named[name] for name in (*REWARD_TERMS, "total")], axis=-1)
-            return self.observations(sim, last_action), terms, terminated, reason, vessel
+            obs = self.observations(sim, last_action)
+            if self.custom:
+                pad = np.zeros((*obs.shape[:2], self.obs_dim - obs.shape[-1]), np.float32)
+                obs = np.concatenate([obs, pad], axis=-1)
+                ctx = TermContext(sim, last_action, action_change, energy_rate, terminated)
+                self.custom.apply(ctx, obs, terms)
+            return obs, terms, terminated, reason, vessel
         from usv_envs.envs import features_kernel
 
         st = sim.state
@@ -186,7 +195,22 @@ class Features:
             residual,
             *self.outputs,
         )
+        if self.custom:
+            self.apply_custom(sim, last_action, energy_rate, action_change)
         return self._obs.copy(), self._terms, self._reason > 0, self._reason, self._vessel
+
+    def apply_custom(
+        self,
+        sim: FormationSim,
+        last_action: np.ndarray,
+        energy_rate: np.ndarray,
+        action_change: np.ndarray,
+    ) -> None:
+        """Add the custom terms (usv_envs.envs.custom_terms) to the output buffers the
+        compiled features just filled."""
+        terminated = self._reason > 0
+        ctx = TermContext(sim, last_action, action_change, energy_rate, terminated)
+        self.custom.apply(ctx, self._obs, self._terms)
 
     # ------------------------------------------------------------------ observations
     def observations(self, sim: FormationSim, last_action: np.ndarray) -> np.ndarray:

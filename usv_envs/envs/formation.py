@@ -13,7 +13,7 @@ from pettingzoo import ParallelEnv
 
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
-from usv_envs.envs.info import INFO_KEYS, INFO_VECTOR_SLICES
+from usv_envs.envs.info import INFO_VECTOR_SLICES
 from usv_envs.envs.inputs import checked_seed, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
 from usv_envs.envs.scenario import reset_envs, scenario_of, sim_config
@@ -167,7 +167,7 @@ class FormationParallelEnv(ParallelEnv):
         self._actions_in_order = operator.itemgetter(*self.possible_agents)
         self._agent_set = frozenset(self.possible_agents)  # keys of a Mapping other than dict
         # Keys of a step's per-agent info dict, in the order _infos fills them.
-        self._scalar_keys = INFO_KEYS
+        self._scalar_keys = self._pipeline.info.keys
         self._vector_keys = tuple(key for key, _, _ in INFO_VECTOR_SLICES)
         self._vector_parts = operator.itemgetter(
             *(slice(lo, hi) for _, lo, hi in INFO_VECTOR_SLICES)

@@ -78,8 +78,10 @@ def gather_info(
 class InfoGatherer:
     """The info entries of a (B, N) batch at the current simulation state."""
 
-    def __init__(self, n_envs: int, n_vessels: int) -> None:
-        self._buf = np.zeros((n_envs, n_vessels, len(INFO_KEYS)))
+    def __init__(self, n_envs: int, n_vessels: int, custom_keys: tuple[str, ...] = ()) -> None:
+        # The custom reward terms' entries (usv_envs.envs.custom_terms) follow INFO_KEYS.
+        self.keys = (*INFO_KEYS, *custom_keys)
+        self._buf = np.zeros((n_envs, n_vessels, len(self.keys)))
         self._vec = np.zeros((n_envs, n_vessels, N_RECORD + 2))
         self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
 
@@ -87,8 +89,9 @@ class InfoGatherer:
         """(scalars (B, N, K), their keys, vectors (B, N, N_RECORD + 2)).
 
         ``scalars`` is an internal buffer (valid until the next call; copy to keep it) whose
-        columns are ``keys`` (INFO_KEYS). ``terms`` None (at reset) gives reward entries of
-        0, so that infos have the same keys after a reset as after a step. ``vectors`` is a
+        columns are ``keys`` (INFO_KEYS, then the custom reward terms'). ``terms`` None (at
+        reset) gives reward entries of 0, so that infos have the same keys after a reset as
+        after a step. ``vectors`` is a
         fresh copy of the records and the reference input, sliced by INFO_VECTOR_SLICES.
         """
         n_terms = len(REWARD_TERMS)
@@ -104,7 +107,13 @@ class InfoGatherer:
             self._buf,
             self._vec,
         )
+        if terms is self._no_terms:
+            self._buf[..., len(INFO_KEYS) :] = 0.0
         return self.results()
+
+    def set_custom(self, values: np.ndarray) -> None:
+        """The custom reward terms' entries of this step: ``values`` (B, N, n_custom)."""
+        self._buf[..., len(INFO_KEYS) :] = values
 
     @property
     def buffers(self) -> tuple[np.ndarray, np.ndarray]:
@@ -113,4 +122,4 @@ class InfoGatherer:
 
     def results(self) -> tuple[np.ndarray, tuple, np.ndarray]:
         """What :meth:`gather` returns, from the buffers :func:`gather_info` last filled."""
-        return self._buf, INFO_KEYS, self._vec.copy()
+        return self._buf, self.keys, self._vec.copy()

@@ -55,7 +55,7 @@ class StepPipeline:
         # last_action, tau, change, energy_prev, energy_rate: views of one buffer (one kernel
         # argument instead of five); _bind cuts them.
         self._action_buf = np.zeros(action_buffer_size(b, n))
-        self.info = InfoGatherer(b, n)
+        self.info = InfoGatherer(b, n, features.custom.reward_keys)
         self._fused = features.backend == "numba" and not sim.parallel
         self._n_terms = len(REWARD_TERMS)  # reward columns of the info scalars
         self._constants = pack_step_constants(
@@ -133,7 +133,13 @@ class StepPipeline:
             if status == STEP_NOISE_SHORT:  # refill (from each env's generator), then step
                 sim.noise_for(self.steps_per_action, rngs)
                 status = env_step(action, *sim.noise_buffers, info_terms, *args)
-            return None if status == STEP_BAD_ACTION else features.outputs
+            if status == STEP_BAD_ACTION:
+                return None
+            if features.custom:
+                features.apply_custom(sim, self.last_action, self.energy_rate, self.change)
+                if gather_info:
+                    self.info.set_custom(features.custom.values)
+            return features.outputs
         if not finite_then_clip(action, 1.0):
             return None
         record_actions(action, self.action_scale, self.last_action, self.tau, self.change)
@@ -148,6 +154,8 @@ class StepPipeline:
                 buffer[...] = result
         if gather_info:
             self.info.gather(sim.state, terms)
+            if features.custom:
+                self.info.set_custom(features.custom.values)
         return outputs
 
     def infos(self, after_step: bool = True) -> tuple[np.ndarray, tuple, np.ndarray]:

@@ -1,0 +1,127 @@
+"""The user's own observation entries and reward terms (usv_envs.envs.custom_terms)."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from usv_envs import ConfigError, FormationVectorEnv, ObservationTerm, RewardTerm, formation_v0
+
+
+def surge_and_sway(ctx):
+    return ctx.sim.state.nu[..., :2] / 8.0  # (B, N, 2)
+
+
+def huge_then_nan(ctx):
+    value = np.full(ctx.sim.state.theta.shape, 100.0)
+    value[:, 0] = np.nan
+    return value
+
+
+def yaw_cost(ctx):
+    return -np.abs(ctx.sim.state.nu[..., 2])
+
+
+def effort_again(ctx):
+    return ctx.energy_rate + 0.0 * ctx.last_action[..., 0] + 0.0 * ctx.action_change[..., 1]
+
+
+OBS = [ObservationTerm("velocity", surge_and_sway, size=2), ObservationTerm("big", huge_then_nan)]
+REW = [RewardTerm("yaw", yaw_cost, weight=3.0), RewardTerm("effort_copy", effort_again, -0.5)]
+
+
+def test_custom_terms_add_to_the_builtin_ones_and_change_nothing_else():
+    plain = formation_v0.parallel_env(scenario="random")
+    custom = formation_v0.parallel_env(scenario="random", observation_terms=OBS, reward_terms=REW)
+    extra = ["velocity_0", "velocity_1", "big"]
+    assert custom.observation_names == [*plain.observation_names, *extra]
+    d = len(plain.observation_names)
+    o1, _ = plain.reset(seed=2)
+    o2, i2 = custom.reset(seed=2)
+    np.testing.assert_array_equal(o2["usv_1"][:d], o1["usv_1"])
+    assert i2["usv_0"]["reward_yaw"] == 0.0 and i2["usv_0"]["reward_effort_copy"] == 0.0
+    for step in range(6):
+        actions = {a: np.full(2, 0.3 * ((step % 3) - 1)) for a in plain.possible_agents}
+        p_obs, p_rew, *_, p_info = plain.step(actions)
+        c_obs, c_rew, *_, c_info = custom.step(actions)
+        for agent in plain.possible_agents:
+            np.testing.assert_array_equal(c_obs[agent][:d], p_obs[agent])
+            k = int(agent[-1])
+            nu = custom.sim.state.nu[0, k]
+            np.testing.assert_allclose(c_obs[agent][d : d + 2], nu[:2] / 8.0, rtol=1e-6)
+            assert c_obs[agent][d + 2] == (0.0 if k == 0 else 10.0)  # NaN -> 0, clipped
+            assert c_info[agent]["reward_yaw"] == -3.0 * abs(nu[2])
+            assert c_info[agent]["reward_effort_copy"] == pytest.approx(
+                0.5 / 0.05 * p_info[agent]["reward_effort"]
+            )
+            extra = c_info[agent]["reward_yaw"] + c_info[agent]["reward_effort_copy"]
+            assert c_rew[agent] == pytest.approx(p_rew[agent] + extra, abs=1e-12)
+            assert c_info[agent]["reward_speed"] == p_info[agent]["reward_speed"]
+
+
+@pytest.mark.parametrize("diagnostics", [True, False])
+def test_both_backends_give_the_custom_terms(diagnostics):
+    kwargs = {"scenario": "random", "observation_terms": OBS, "reward_terms": REW}
+    kwargs["diagnostics"] = diagnostics
+    fast = FormationVectorEnv(3, backend="numba", **kwargs)
+    ref = FormationVectorEnv(3, backend="numpy", **kwargs)
+    o1, _ = fast.reset(seed=4)
+    o2, _ = ref.reset(seed=4)
+    np.testing.assert_allclose(o1, o2, atol=1e-6)
+    for a in np.random.default_rng(0).uniform(-1, 1, size=(8, 3, 3, 2)):
+        o1, r1, *_, i1 = fast.step(a)
+        o2, r2, *_, i2 = ref.step(a)
+        np.testing.assert_allclose(o1, o2, atol=1e-6)
+        np.testing.assert_allclose(r1, r2, rtol=1e-12, atol=1e-12)
+        if diagnostics:
+            np.testing.assert_allclose(i1["reward_yaw"], i2["reward_yaw"], rtol=1e-12)
+            assert i1["reward_yaw"].shape == (3, 3)
+    assert fast.single_observation_space.shape == (3, len(fast.observation_names))
+
+
+def test_gymnasium_envs_take_custom_terms():
+    env = gym.make("usv_envs/USVPathFollowing-v0", observation_terms=OBS[:1], reward_terms=REW)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape and obs.shape[0] == 2 + len(
+        env.unwrapped.par.observation_names[:-2]
+    )
+    *_, info = env.step(np.zeros(2, np.float32))
+    assert "reward_yaw" in info
+
+
+def test_an_env_with_custom_terms_pickles():
+    env = formation_v0.parallel_env(observation_terms=OBS, reward_terms=REW)
+    env.reset(seed=0)
+    copy = pickle.loads(pickle.dumps(env))
+    a = {agent: np.zeros(2) for agent in env.agents}
+    np.testing.assert_array_equal(env.step(a)[0]["usv_1"], copy.step(a)[0]["usv_1"])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"observation_terms": [yaw_cost]}, "not ObservationTerm"),
+        ({"reward_terms": [ObservationTerm("x", yaw_cost)]}, "not RewardTerm"),
+        ({"observation_terms": [ObservationTerm("surge", yaw_cost)]}, "'surge' is already"),
+        ({"observation_terms": OBS[:1] * 2}, "'velocity_0' is already"),
+        ({"reward_terms": [RewardTerm("speed", yaw_cost)]}, "'speed' is already"),
+        ({"reward_terms": [RewardTerm("a b", yaw_cost)]}, "not an identifier"),
+        ({"observation_terms": [ObservationTerm("x", yaw_cost, size=0)]}, "positive int"),
+        ({"reward_terms": [RewardTerm("x", yaw_cost, weight=float("nan"))]}, "finite"),
+        ({"reward_terms": [RewardTerm("x", "not a function")]}, "not callable"),
+        ({"reward_terms": RewardTerm("x", yaw_cost)}, "list or tuple"),
+    ],
+)
+def test_bad_custom_terms_are_refused_at_construction(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        formation_v0.parallel_env(**kwargs)
+
+
+def test_a_term_of_the_wrong_shape_is_named():
+    bad = ObservationTerm("wrong", lambda ctx: np.zeros(3))
+    env = formation_v0.parallel_env(observation_terms=[bad])
+    with pytest.raises(ValueError, match="'wrong' returned shape"):
+        env.reset(seed=0)
