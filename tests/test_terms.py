@@ -50,3 +50,25 @@ def test_observation_rows_cover_every_option():
     for row in OBSERVATIONS:  # every row is present here, its entries in row order
         first = row.entries[0].format(d="0", k=1)
         assert first in names, row
+
+
+def test_row_functions_are_called_with_the_inputs_they_name():
+    from numba import njit
+
+    from usv_envs.envs import features_kernel
+    from usv_envs.envs.terms import ObservationRow
+
+    @njit
+    def reads_unknown(wind, b, i, o, k):  # pragma: no cover - not compiled
+        return k
+
+    @njit
+    def bad_tail(ctrl, b, i):  # pragma: no cover - not compiled
+        return 0.0
+
+    with pytest.raises(ValueError, match=r"unknown inputs \['wind'\]"):
+        features_kernel._call("obs", 0, ObservationRow(("w",), "", "", reads_unknown), "k")
+    with pytest.raises(ValueError, match=r"must end with the parameters"):
+        features_kernel._call("obs", 0, ObservationRow(("w",), "", "", bad_tail), "k")
+    call = features_kernel._call("obs", 3, OBSERVATIONS[0], "k")
+    assert call == "obs3(ctrl, scales, lim, b, i, o, k)"

@@ -41,7 +41,9 @@ class Block(NamedTuple):
     kind: type = float  # float, bool or int: how a packed record field reads back
 
 
-def _compile(name: str, source: str, namespace: dict[str, Any]) -> Callable:
+def generated_function(name: str, source: str, namespace: dict[str, Any]) -> Callable:
+    """The function ``name`` defined by ``source`` (run in ``namespace``), its source kept in
+    :mod:`linecache` for tracebacks and numba's messages."""
     filename = f"<usv_envs.layout {name}>"
     linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
     exec(compile(source, filename, "exec"), namespace)
@@ -69,7 +71,7 @@ def views_function(name: str, blocks: Sequence[Block], dims: Sequence[str], doc:
         lines.append(f"    {block.name} = borrowed_block(buf, o, ({shape}))")
         lines.append(f"    o += {_product(block.shape)}")
     lines.append(f"    return ({''.join(b.name + ', ' for b in blocks)})")
-    function = _compile(name, "\n".join(lines) + "\n", {"borrowed_block": borrowed_block})
+    function = generated_function(name, "\n".join(lines) + "\n", {"borrowed_block": borrowed_block})
     return register_jitable(inline="always")(function)
 
 
@@ -112,7 +114,9 @@ def record_reader(name: str, record: type, blocks: Sequence[Block]) -> Callable:
         k += math.prod(block.shape)
     lines.append(f"    return Record({', '.join(fields)})")
     namespace = {"borrowed_block": borrowed_block, "Record": record}
-    return register_jitable(inline="always")(_compile(name, "\n".join(lines) + "\n", namespace))
+    return register_jitable(inline="always")(
+        generated_function(name, "\n".join(lines) + "\n", namespace)
+    )
 
 
 def pack_record(record: NamedTuple, blocks: Sequence[Block]) -> np.ndarray:
@@ -141,4 +145,4 @@ def picker(blocks: Sequence[Block], names: Sequence[str]) -> Callable:
             raise ValueError(f"no block {name!r}; the layout has {order}")
     picks = "".join(f"views[{order.index(n)}], " for n in names)
     source = f"def pick(views):\n    return ({picks})\n"
-    return register_jitable(inline="always")(_compile("pick", source, {}))
+    return register_jitable(inline="always")(generated_function("pick", source, {}))

@@ -17,7 +17,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from usv_envs.envs.terms import OBS_LIMIT, REWARD_TERMS
+from usv_envs.envs.term_kernels import OBS_LIMIT
+from usv_envs.envs.terms import REWARD_TERMS
 
 
 class TermContext(NamedTuple):

@@ -10,7 +10,7 @@ import numpy as np
 
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.custom_terms import CustomTerms, TermContext
-from usv_envs.envs.terms import (
+from usv_envs.envs.term_kernels import (
     DIST_SCALE,
     KAPPA_SCALE,
     NBR_POS_SCALE,
@@ -23,13 +23,17 @@ from usv_envs.envs.terms import (
     REWARD_CLIP,
     REWARD_ERR_SCALE,
     REWARD_SPEED_SCALE,
-    REWARD_TERMS,
+    SCALE_INDEX,
+    SCALES,
     SPIN_OUT_RATE,
     SURGE_ERR_SCALE,
-    TERM_INDEX,
-    TERMINATION_REASONS,
     U_SCALE,
     V_SCALE,
+)
+from usv_envs.envs.terms import (
+    REWARD_TERMS,
+    TERM_INDEX,
+    TERMINATION_REASONS,
     WEIGHT_KEYS,
     observation_names,
     termination_reason,
@@ -37,7 +41,7 @@ from usv_envs.envs.terms import (
 from usv_envs.formation_sim import FormationSim
 from usv_envs.paths import curvature_preview, speed_factor_preview
 
-# Re-exported: the table of usv_envs.envs.terms declares them.
+# Re-exported: usv_envs.envs.terms and term_kernels declare them.
 __all__ = [
     "OBS_LIMIT",
     "REWARD_TERMS",
@@ -50,31 +54,6 @@ __all__ = [
     "observation_names",
     "termination_reason",
 ]
-
-# The scale vector of the compiled features, declared once: (name, value), None for the env's
-# error_obs_scale. The kernel reads entries by name (SCALE_INDEX).
-SCALES = (
-    ("error", None),  # path, formation and lag errors [m]
-    ("nbr_pos", NBR_POS_SCALE),
-    ("nbr_vel", NBR_VEL_SCALE),
-    ("u", U_SCALE),
-    ("v", V_SCALE),
-    ("r", R_SCALE),
-    ("surge_err", SURGE_ERR_SCALE),
-    ("kappa", KAPPA_SCALE),
-    ("dist_u", DIST_SCALE[0]),  # the three observer estimates follow one another
-    ("dist_v", DIST_SCALE[1]),
-    ("dist_r", DIST_SCALE[2]),
-    ("obs_limit", OBS_LIMIT),
-    ("reward_err", REWARD_ERR_SCALE),
-    ("reward_speed", REWARD_SPEED_SCALE),
-    ("reward_clip", REWARD_CLIP),
-    ("spin_out", SPIN_OUT_RATE),
-    ("overspeed", OVERSPEED),
-    ("progress_min", PROGRESS_MIN),
-    ("progress_max", PROGRESS_MAX),
-)
-SCALE_INDEX = {name: k for k, (name, _) in enumerate(SCALES)}
 
 
 BACKENDS = ("numba", "numpy")

@@ -1,12 +1,14 @@
 """The built-in observation entries, reward terms and termination conditions, declared once.
 
-Each is one row of a table: its name(s), when it is present, its meaning and its scale or
-weight. ``observation_names``, the reward-term order (the info keys ``reward_<term>`` and the
+Each is one row of a table: its name(s), when it is present, its meaning, its scale or
+weight, and the compiled function that computes it (:mod:`usv_envs.envs.term_kernels`).
+``observation_names``, the reward-term order (the info keys ``reward_<term>`` and the
 ``w_<term>`` arguments), the termination codes and the tables of docs/environment.md are
-derived from these rows. The numbers are computed by the compiled kernel
-(:mod:`usv_envs.envs.features_kernel`, in row order) and by the numpy reference
-(:class:`usv_envs.envs.features.Features`), which the tests hold against each other.
-User-defined terms are added at construction instead (:mod:`usv_envs.envs.custom_terms`).
+derived from these rows, and :mod:`usv_envs.envs.features_kernel` generates the code that
+calls the functions in row order. The numpy reference
+(:class:`usv_envs.envs.features.Features`) computes the same numbers, and the tests hold the
+two against each other. User-defined terms are added at construction instead
+(:mod:`usv_envs.envs.custom_terms`).
 """
 
 from __future__ import annotations
@@ -14,122 +16,120 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import NamedTuple
 
-import numpy as np
+from usv_envs.envs import term_kernels as tk
 
-# Normalisation scales; path and formation errors use the error_obs_scale option (E).
-NBR_POS_SCALE = 200.0  # neighbour relative positions [m]
-NBR_VEL_SCALE = 5.0  # neighbour relative velocities [m/s]
-U_SCALE = 8.0  # surge [m/s]
-V_SCALE = 2.0  # sway [m/s]
-R_SCALE = 0.5  # yaw rate [rad/s]
-SURGE_ERR_SCALE = 2.0  # surge error [m/s]
-KAPPA_SCALE = 200.0  # curvature x 200 m (the paper's radius) [-]
-DIST_SCALE = np.array([1000.0, 1000.0, 10000.0])  # observer estimate [N, N, N m]
-OBS_LIMIT = 10.0  # every observation is clipped to [-10, 10]
-
-# Reward scales: each error term is -w * min(error / scale, REWARD_CLIP).
-REWARD_ERR_SCALE = 10.0  # [m]
-REWARD_SPEED_SCALE = 1.0  # [m/s]
-REWARD_CLIP = 10.0
-PROGRESS_MIN, PROGRESS_MAX = -1.0, 1.0  # progress term: path-parameter rate / 8 m/s, clipped
-
-# Termination thresholds.
-SPIN_OUT_RATE = 1.5  # |r| above this is a spin-out [rad/s]
-OVERSPEED = 25.0  # |(u, v)| above this is a blow-up [m/s]
-
-
-def _always(cfg) -> bool:
-    return True
-
-
-def _coordination(cfg) -> bool:
-    return bool(cfg.observe_coordination)
-
-
-def _disturbance(cfg) -> bool:
-    return bool(cfg.observe_disturbance_estimate)
-
-
-def _residual(cfg) -> bool:
-    return cfg.action_mode == "residual"
+# Options that switch observation rows on: the EnvConfig test of each, and the name of the
+# compiled features' flag for it.
+OPTIONS = {
+    "observe_coordination": (lambda cfg: bool(cfg.observe_coordination), "observe_coord"),
+    "observe_disturbance_estimate": (
+        lambda cfg: bool(cfg.observe_disturbance_estimate),
+        "observe_dist",
+    ),
+    "residual": (lambda cfg: cfg.action_mode == "residual", "residual"),
+}
+_WHEN = {
+    "observe_coordination": "`observe_coordination`",
+    "observe_disturbance_estimate": "`observe_disturbance_estimate`",
+    "residual": '`action_mode="residual"`',
+}
 
 
 class ObservationRow(NamedTuple):
     """Entries of the observation, in order. ``entries`` are name templates: ``{d}`` repeats
-    them for each lookahead distance d [m], ``{k}`` for each other vessel k."""
+    them for each lookahead distance d [m], ``{k}`` for each other vessel k. ``kernel``
+    writes them (:mod:`usv_envs.envs.term_kernels`); ``option`` (a key of OPTIONS) switches
+    the row on, "" for always."""
 
     entries: tuple[str, ...]
     meaning: str
     scale: str
-    present: Callable = _always  # f(cfg) -> bool
-    when: str = ""  # the condition of ``present``, for the docs
+    kernel: Callable
+    option: str = ""
+
+    def present(self, cfg) -> bool:
+        return not self.option or OPTIONS[self.option][0](cfg)
 
 
 E = "E"  # error_obs_scale in the docs
+_COORD = "observe_coordination"
 OBSERVATIONS = (
     ObservationRow(
-        ("cross_track", "along_track"), "y_e, x_e on the vessel's own offset path", f"/ {E}"
+        ("cross_track", "along_track"),
+        "y_e, x_e on the vessel's own offset path",
+        f"/ {E}",
+        tk.obs_path_errors,
     ),
-    ObservationRow(("sin_heading_error", "cos_heading_error"), "psi - psi_d (LOS heading)", "-"),
     ObservationRow(
-        ("sin_heading_to_path", "cos_heading_to_path"), "psi - chi_d (path tangent)", "-"
+        ("sin_heading_error", "cos_heading_error"),
+        "psi - psi_d (LOS heading)",
+        "-",
+        tk.obs_heading_error,
     ),
-    ObservationRow(("surge_error",), "u - u_d", f"/ {SURGE_ERR_SCALE:g} m/s"),
+    ObservationRow(
+        ("sin_heading_to_path", "cos_heading_to_path"),
+        "psi - chi_d (path tangent)",
+        "-",
+        tk.obs_heading_to_path,
+    ),
+    ObservationRow(
+        ("surge_error",), "u - u_d", f"/ {tk.SURGE_ERR_SCALE:g} m/s", tk.obs_surge_error
+    ),
     ObservationRow(
         ("surge", "sway", "yaw_rate"),
         "u, v, r",
-        f"/ {U_SCALE:g} m/s, {V_SCALE:g} m/s, {R_SCALE:g} rad/s",
+        f"/ {tk.U_SCALE:g} m/s, {tk.V_SCALE:g} m/s, {tk.R_SCALE:g} rad/s",
+        tk.obs_velocities,
     ),
     ObservationRow(
         ("curvature_{d}m",),
         "path curvature at theta + d, each d in `lookahead`",
-        f"x {KAPPA_SCALE:g} m",
+        f"x {tk.KAPPA_SCALE:g} m",
+        tk.obs_curvature,
     ),
     ObservationRow(
         ("formation_error_fwd", "formation_error_left"),
         "offset from the leader's structure point",
         f"/ {E}",
+        tk.obs_formation_error,
     ),
     ObservationRow(
         ("path_lag_to_leader", "path_lag_to_team"),
         "theta_0 - theta_i, mean(theta) - theta_i",
         f"/ {E}",
-        _coordination,
-        "`observe_coordination`",
+        tk.obs_path_lags,
+        _COORD,
     ),
     ObservationRow(
-        ("leader_path_rate",),
-        "theta_0'",
-        f"/ {U_SCALE:g} m/s",
-        _coordination,
-        "`observe_coordination`",
+        ("leader_path_rate",), "theta_0'", f"/ {tk.U_SCALE:g} m/s", tk.obs_leader_rate, _COORD
     ),
     ObservationRow(
         ("speed_factor_{d}m",),
         "abs(dp_i/ds) - 1 of the own offset path at theta + d",
         "-",
-        _coordination,
-        "`observe_coordination`",
+        tk.obs_speed_factor,
+        _COORD,
     ),
     ObservationRow(
         ("neighbour{k}_fwd", "neighbour{k}_left", "neighbour{k}_vfwd", "neighbour{k}_vleft"),
         "position and velocity of vessel k relative to this one",
-        f"/ {NBR_POS_SCALE:g} m, / {NBR_VEL_SCALE:g} m/s",
+        f"/ {tk.NBR_POS_SCALE:g} m, / {tk.NBR_VEL_SCALE:g} m/s",
+        tk.obs_neighbours,
     ),
-    ObservationRow(("last_thrust", "last_torque"), "the previous action", "-"),
+    ObservationRow(("last_thrust", "last_torque"), "the previous action", "-", tk.obs_last_action),
     ObservationRow(
         ("disturbance_estimate_u", "disturbance_estimate_v", "disturbance_estimate_r"),
         "observer estimate",
-        "/ {:g} kN, {:g} kN, {:g} kN m".format(*(DIST_SCALE / 1000.0)),
-        _disturbance,
-        "`observe_disturbance_estimate`",
+        "/ {:g} kN, {:g} kN, {:g} kN m".format(*(tk.DIST_SCALE / 1000.0)),
+        tk.obs_disturbance_estimate,
+        "observe_disturbance_estimate",
     ),
     ObservationRow(
         ("reference_thrust", "reference_torque"),
         "tau_ref / limits",
         "-",
-        _residual,
-        '`action_mode="residual"`',
+        tk.obs_reference_input,
+        "residual",
     ),
 )
 
@@ -150,52 +150,58 @@ def observation_names(cfg) -> list[str]:
 
 
 class RewardRow(NamedTuple):
-    """One reward term: info key ``reward_<name>``, weighted by the argument ``weight``."""
+    """One reward term: info key ``reward_<name>``, weighted by the argument ``weight``;
+    ``kernel`` computes it (:mod:`usv_envs.envs.term_kernels`)."""
 
     name: str
     formula: str  # with w its weight
     weight: str  # the EnvConfig argument
+    kernel: Callable
 
 
+_ERR, _CLIP = f"{tk.REWARD_ERR_SCALE:g} m", f"{tk.REWARD_CLIP:g}"
 REWARDS = (
     RewardRow(
-        "cross_track",
-        f"-w min(abs(y_e) / {REWARD_ERR_SCALE:g} m, {REWARD_CLIP:g})",
-        "w_cross_track",
+        "cross_track", f"-w min(abs(y_e) / {_ERR}, {_CLIP})", "w_cross_track", tk.reward_cross_track
     ),
     RewardRow(
-        "along_track",
-        f"-w min(abs(x_e) / {REWARD_ERR_SCALE:g} m, {REWARD_CLIP:g})",
-        "w_along_track",
+        "along_track", f"-w min(abs(x_e) / {_ERR}, {_CLIP})", "w_along_track", tk.reward_along_track
     ),
     RewardRow(
         "formation",
-        f"-w min(e_f / {REWARD_ERR_SCALE:g} m, {REWARD_CLIP:g}), e_f the formation error",
+        f"-w min(e_f / {_ERR}, {_CLIP}), e_f the formation error",
         "w_formation",
+        tk.reward_formation,
     ),
     RewardRow(
         "speed",
-        f"-w min(abs(u - u_d) / {REWARD_SPEED_SCALE:g} m/s, {REWARD_CLIP:g})",
+        f"-w min(abs(u - u_d) / {tk.REWARD_SPEED_SCALE:g} m/s, {_CLIP})",
         "w_speed",
+        tk.reward_speed,
     ),
     RewardRow(
         "effort",
         "-w mean over the step of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2",
         "w_effort",
+        tk.reward_effort,
     ),
-    RewardRow("action_rate", "-w abs(a - a_prev)^2 / 2", "w_action_rate"),
+    RewardRow("action_rate", "-w abs(a - a_prev)^2 / 2", "w_action_rate", tk.reward_action_rate),
     RewardRow(
         "team",
-        f"-w mean over vessels of min(e_f / {REWARD_ERR_SCALE:g} m, {REWARD_CLIP:g}) (shared)",
+        f"-w mean over vessels of min(e_f / {_ERR}, {_CLIP}) (shared)",
         "w_team",
+        tk.reward_team,
     ),
     RewardRow(
         "progress",
-        f"+w clip(theta' / {U_SCALE:g} m/s, {PROGRESS_MIN:g}, {PROGRESS_MAX:g})",
+        f"+w clip(theta' / {tk.U_SCALE:g} m/s, {tk.PROGRESS_MIN:g}, {tk.PROGRESS_MAX:g})",
         "w_progress",
+        tk.reward_progress,
     ),
-    RewardRow("alive", "+w on every step that does not terminate", "w_alive"),
-    RewardRow("termination", "-w on the terminating step", "termination_penalty"),
+    RewardRow("alive", "+w on every step that does not terminate", "w_alive", tk.reward_alive),
+    RewardRow(
+        "termination", "-w on the terminating step", "termination_penalty", tk.reward_termination
+    ),
 )
 REWARD_TERMS = tuple(row.name for row in REWARDS)
 TERM_INDEX = {name: k for k, name in enumerate(REWARD_TERMS)}
@@ -204,17 +210,21 @@ WEIGHT_KEYS = tuple(row.weight for row in REWARDS)
 
 class TerminationRow(NamedTuple):
     """One termination condition; its code is its position + 1 (0: the episode goes on).
-    Later rows are more severe: when several hold, the last one is reported."""
+    Later rows are more severe: when several hold, the last one is reported. ``kernel``
+    tests one vessel (:mod:`usv_envs.envs.term_kernels`)."""
 
     name: str
     condition: str
+    kernel: Callable
 
 
 TERMINATIONS = (
-    TerminationRow("corridor", "abs(y_e) > `corridor` (None switches it off)"),
-    TerminationRow("spin_out", f"abs(r) > {SPIN_OUT_RATE:g} rad/s"),
-    TerminationRow("overspeed", f"abs((u, v)) > {OVERSPEED:g} m/s"),
-    TerminationRow("non_finite", "a position, velocity or observer state is not finite"),
+    TerminationRow("corridor", "abs(y_e) > `corridor` (None switches it off)", tk.ends_corridor),
+    TerminationRow("spin_out", f"abs(r) > {tk.SPIN_OUT_RATE:g} rad/s", tk.ends_spin_out),
+    TerminationRow("overspeed", f"abs((u, v)) > {tk.OVERSPEED:g} m/s", tk.ends_overspeed),
+    TerminationRow(
+        "non_finite", "a position, velocity or observer state is not finite", tk.ends_non_finite
+    ),
 )
 # Names of the integer codes of info["termination_reason"] (0: the episode goes on).
 TERMINATION_REASONS = ("", *(row.name for row in TERMINATIONS))
@@ -237,7 +247,7 @@ def observation_table() -> str:
     """The markdown table of the observation rows (docs/environment.md)."""
     lines = ["| entries | meaning | scale |", "|---|---|---|"]
     for row in OBSERVATIONS:
-        meaning = row.meaning + (f" (with {row.when})" if row.when else "")
+        meaning = row.meaning + (f" (with {_WHEN[row.option]})" if row.option else "")
         entries = ", ".join(f"`{e}`" for e in row.entries)
         lines.append(f"| {entries} | {_cell(meaning)} | {row.scale} |")
     return "\n".join(lines) + "\n"
