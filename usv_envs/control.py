@@ -181,11 +181,9 @@ def reference_control(
     out[b, i, 16] = kappa
 
 
-@njit(cache=True, inline="always")
-def initial_filter_states(g: ControllerParams, out) -> tuple[float, float]:
-    """r_d filter states that start the filters at rest on the first evaluation ``out``."""
-    if g.rd_source == RD_PREFILTER:
-        return out[7], 0.0  # psi_f = psi_d, psi_f_dot = 0
-    if g.rd_source == RD_NUMERICAL:
-        return out[7], 0.0  # filtered psi_d = psi_d, filtered r_d = 0
-    return out[9], 0.0  # z = r_d
+def filter_start_field(g: ControllerParams) -> str:
+    """The field of the first controller evaluation that starts the r_d filter at rest (its
+    first state; the second starts at 0)."""
+    if g.rd_source in (RD_PREFILTER, RD_NUMERICAL):
+        return "psi_d"  # prefilter: psi_f = psi_d; numerical: filtered psi_d = psi_d
+    return "r_d"  # analytic: z = r_d

@@ -210,7 +210,11 @@ class FormationSim:
             st.sea[b] = initial_sea_state(self.config.sea, rngs[k], (self.n_vessels,))
             self._noise_pos[b] = 0
             self._noise_end[b] = 0
-        initialise(st, self.config.model, self.config.gains, np.asarray(envs, dtype=np.int64))
+        config = self.config
+        initialise(
+            st, config.model, config.gains, self._params, self._noise, self._noise_pos,
+            self._work, np.asarray(envs, dtype=np.int64), self.parallel,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ stepping
     def step(

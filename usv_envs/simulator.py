@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from usv_envs.closed_loop import derivative, evaluate_env, formation_errors, rotated, sea_samples
-from usv_envs.control import initial_filter_states
+from usv_envs.control import C, filter_start_field
 from usv_envs.numba_ext import borrowed
 from usv_envs.observer import lumped_disturbance, observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
@@ -36,10 +36,8 @@ from usv_envs.paths import offset_path_tangent
 from usv_envs.sim_state import (
     KIN,
     N_DYN,
-    N_RECORD,
     RECORD,
     SimState,
-    state_picker,
     state_views,
     unpack_params,
     work_views,
@@ -281,77 +279,41 @@ _advance = _compiled_entry(False)
 _advance_parallel = _compiled_entry(True)
 
 
-_init_state = state_picker(
-    "eta", "nu", "mu", "theta", "filt", "ctrl", "kin", "record", "segments", "offsets"
-)
-
-
-@njit(cache=True)
-def _initialise(
-    model, g, buf, nseg, n_vessels, max_segments, envs, use_offset
-):  # pragma: no cover - compiled
-    """Start observers (tau_hat = 0) and r_d filters at rest, then evaluate the controller
-    (``use_offset`` is False, passed as a run-time value, as the body's calls pass theirs:
-    with literal flags the inlined evaluations compiled into a step 8 % slower at 1024 envs,
-    measured against this form)."""
-    st = state_views(buf, nseg.shape[0], n_vessels, max_segments)
-    st_eta, st_nu, st_mu, st_theta, st_filt, ctrl, kin, record, seg, offsets = _init_state(st)
-    n = n_vessels
-    no_offset = np.zeros((1, 1, 2))
-    for b in envs:
-        for i in range(n):
-            u, v, r = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
-            st_mu[b, i, 0] = -g.k_eu * model.m11 * u
-            st_mu[b, i, 1] = -g.k_ev * model.m22 * v
-            st_mu[b, i, 2] = -g.k_er * model.m33 * r
-            st_filt[b, i, 0] = 0.0
-            st_filt[b, i, 1] = 0.0
-        # Evaluate once for r_d(0) / psi_d(0), start the filters there, evaluate again.
-        for attempt in range(2):
-            evaluate_env(
-                b,
-                model,
-                g,
-                st_eta,
-                st_nu,
-                st_mu,
-                st_theta,
-                st_filt,
-                seg,
-                nseg,
-                offsets,
-                ctrl,
-                kin,
-                no_offset,
-                use_offset,
-            )
-            if attempt == 0:
-                for i in range(n):
-                    f0, f1 = initial_filter_states(g, ctrl[b, i])
-                    st_filt[b, i, 0] = f0
-                    st_filt[b, i, 1] = f1
-        formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
-        for i in range(n):
-            for j in range(N_RECORD):
-                record[b, i, j] = 0.0
-
-
 def initialise(
-    state: SimState, model: VesselParams, gains: ControllerParams, envs: np.ndarray | None = None
+    state: SimState,
+    model: VesselParams,
+    gains: ControllerParams,
+    params: np.ndarray,
+    noise: np.ndarray,
+    noise_pos: np.ndarray,
+    work: np.ndarray,
+    envs: np.ndarray | None = None,
+    parallel: bool = False,
 ) -> None:
     """Initialise observer and filter states of ``envs`` (all by default) and evaluate the
-    controller there. Positions, velocities, theta, sea and paths must already be set."""
-    envs = np.arange(state.eta.shape[0]) if envs is None else np.asarray(envs, dtype=np.int64)
-    _initialise(
-        model,
-        gains,
-        state.buf,
-        state.n_segments,
-        state.eta.shape[1],
-        state.max_segments,
-        envs,
-        False,
-    )
+    controller there. Positions, velocities, theta, sea and paths must already be set.
+
+    Observers start at tau_hat = 0 and r_d filters at rest. The evaluations are calls of
+    :func:`advance` with no physics step (the controller evaluated with a zero residual,
+    then the formation errors), so a reset compiles no kernel of its own; ``params``,
+    ``noise``, ``noise_pos`` and ``work`` are those of the steps (nothing is drawn).
+    """
+    b, n = state.eta.shape[:2]
+    envs = np.arange(b) if envs is None else np.asarray(envs, dtype=np.int64)
+    active = np.zeros(b, dtype=bool)
+    active[envs] = True
+    nu = state.nu[envs]
+    state.mu[envs, :, 0] = -gains.k_eu * model.m11 * nu[..., 0]
+    state.mu[envs, :, 1] = -gains.k_ev * model.m22 * nu[..., 1]
+    state.mu[envs, :, 2] = -gains.k_er * model.m33 * nu[..., 2]
+    state.filt[envs] = 0.0
+    zero = np.zeros((b, n, 2))
+    evaluate = (state, 0, 0.0, params, zero, True, noise, noise_pos, active, work, parallel)
+    advance(*evaluate)
+    # Start the filters at the first evaluation's r_d (or psi_d), then evaluate again.
+    state.filt[envs, :, 0] = state.ctrl[envs, :, C[filter_start_field(gains)]]
+    advance(*evaluate)
+    state.record[envs] = 0.0
 
 
 def advance(
