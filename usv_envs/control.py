@@ -51,6 +51,13 @@ CTRL_FIELDS = (
 )
 N_CTRL = len(CTRL_FIELDS)
 C = {name: i for i, name in enumerate(CTRL_FIELDS)}
+# Columns of the output vector, by name (numba reads these globals as constants).
+_TAU_U, _TAU_R, _FILT_DOT0 = C["tau_u"], C["tau_r"], C["filt_dot0"]
+_FILT_DOT1, _X_E, _Y_E = C["filt_dot1"], C["x_e"], C["y_e"]
+_CHI_E, _PSI_D, _PSI_T = C["chi_e"], C["psi_d"], C["psi_t"]
+_R_D, _THETA_DOT, _TAU_HAT_U = C["r_d"], C["theta_dot"], C["tau_hat_u"]
+_TAU_HAT_V, _TAU_HAT_R, _U_D = C["tau_hat_v"], C["tau_hat_r"], C["u_d"]
+_CHI_D, _KAPPA = C["chi_d"], C["kappa"]
 
 
 @njit(cache=True, inline="always")
@@ -162,23 +169,23 @@ def reference_control(
         tau_r = -(m.m11 - m.m22) * u * v + d3 * r - h2 + m.m33 * feedback
     tau_r = _clip(tau_r, g.max_torque)
 
-    out[b, i, 0] = tau_u
-    out[b, i, 1] = tau_r
-    out[b, i, 2] = fd0
-    out[b, i, 3] = fd1
-    out[b, i, 4] = x_e
-    out[b, i, 5] = y_e
-    out[b, i, 6] = chi_e
-    out[b, i, 7] = psi_d
-    out[b, i, 8] = psi_t
-    out[b, i, 9] = r_d
-    out[b, i, 10] = theta_dot
-    out[b, i, 11] = h0
-    out[b, i, 12] = h1
-    out[b, i, 13] = h2
-    out[b, i, 14] = u_d
-    out[b, i, 15] = chi_d
-    out[b, i, 16] = kappa
+    out[b, i, _TAU_U] = tau_u
+    out[b, i, _TAU_R] = tau_r
+    out[b, i, _FILT_DOT0] = fd0
+    out[b, i, _FILT_DOT1] = fd1
+    out[b, i, _X_E] = x_e
+    out[b, i, _Y_E] = y_e
+    out[b, i, _CHI_E] = chi_e
+    out[b, i, _PSI_D] = psi_d
+    out[b, i, _PSI_T] = psi_t
+    out[b, i, _R_D] = r_d
+    out[b, i, _THETA_DOT] = theta_dot
+    out[b, i, _TAU_HAT_U] = h0
+    out[b, i, _TAU_HAT_V] = h1
+    out[b, i, _TAU_HAT_R] = h2
+    out[b, i, _U_D] = u_d
+    out[b, i, _CHI_D] = chi_d
+    out[b, i, _KAPPA] = kappa
 
 
 def filter_start_field(g: ControllerParams) -> str:
