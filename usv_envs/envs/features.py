@@ -73,6 +73,7 @@ class Features:
         self.cfg = cfg
         builtin = observation_names(cfg)
         self.custom = CustomTerms(cfg, n_envs, first_entry=len(builtin))
+        self.has_custom = bool(self.custom)  # read every step: an attribute, not a call
         self.names = builtin + self.custom.names
         self.obs_dim = len(self.names)
         n = cfg.n_vessels
@@ -134,7 +135,7 @@ class Features:
             named = self.rewards(sim, energy_rate, action_change, terminated)
             terms = np.stack([named[name] for name in (*REWARD_TERMS, "total")], axis=-1)
             obs = self.observations(sim, last_action)
-            if self.custom:
+            if self.has_custom:
                 pad = np.zeros((*obs.shape[:2], self.obs_dim - obs.shape[-1]), np.float32)
                 obs = np.concatenate([obs, pad], axis=-1)
                 ctx = TermContext(sim, last_action, action_change, energy_rate, terminated)
@@ -174,7 +175,7 @@ class Features:
             residual,
             *self.outputs,
         )
-        if self.custom:
+        if self.has_custom:
             self.apply_custom(sim, last_action, energy_rate, action_change)
         return self._obs.copy(), self._terms, self._reason > 0, self._reason, self._vessel
 

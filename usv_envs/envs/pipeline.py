@@ -135,7 +135,7 @@ class StepPipeline:
                 status = env_step(action, *sim.noise_buffers, info_terms, *args)
             if status == STEP_BAD_ACTION:
                 return None
-            if features.custom:
+            if features.has_custom:
                 features.apply_custom(sim, self.last_action, self.energy_rate, self.change)
                 if gather_info:
                     self.info.set_custom(features.custom.values)
@@ -154,7 +154,7 @@ class StepPipeline:
                 buffer[...] = result
         if gather_info:
             self.info.gather(sim.state, terms)
-            if features.custom:
+            if features.has_custom:
                 self.info.set_custom(features.custom.values)
         return outputs
 
