@@ -44,29 +44,16 @@ def _surge_setpoint(
 
 
 @njit(cache=True, inline="always")
-def evaluate_env(
-    b,
-    model,
-    g,
-    st_eta,
-    st_nu,
-    st_mu,
-    st_theta,
-    st_filt,
-    seg,
-    nseg,
-    offsets,
-    ctrl,
-    kin,
-    tau_offset,
-    use_offset,
-):  # pragma: no cover - compiled
+def evaluate_env(b, model, g, views, tau_offset, use_offset):  # pragma: no cover - compiled
     """Evaluate the controller of every vessel of env b (leader first) at the current state,
     and the geometry the next RK4 step starts from (``kin``).
 
     With ``use_offset`` (residual mode) the surge force added to the reference is part of the
     applied input the controller's model predicts u_dot from (for beta_dot in r_d).
+    ``views`` = (eta, nu, mu, theta, filt, segments, n_segments, offsets, ctrl, kin): the
+    state arrays of the batch.
     """
+    st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin = views
     n = st_eta.shape[1]
     frame = g.offset_frame
     theta_0 = st_theta[b, 0]

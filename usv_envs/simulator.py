@@ -92,6 +92,8 @@ def _compiled_body(parallel: bool):
         _ = parallel  # read here, so that it is part of the closure (see above)
         n_envs, n = st_eta.shape[0], st_eta.shape[1]
         frame = g.offset_frame
+        # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
+        views = (st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin)
         for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
             if not active[b]:
                 continue
@@ -105,23 +107,9 @@ def _compiled_body(parallel: bool):
                     te[r, j] = 0.0
             if use_reference:
                 # The residual of this call is known: re-evaluate with it (u_dot prediction).
-                evaluate_env(
-                    b,
-                    model,
-                    g,
-                    st_eta,
-                    st_nu,
-                    st_mu,
-                    st_theta,
-                    st_filt,
-                    seg,
-                    nseg,
-                    offsets,
-                    ctrl,
-                    kin,
-                    tau_offset,
-                    use_reference,  # True here, but not a literal (see _initialise)
-                )
+                # use_reference is True here, but a run-time value: with literal flags the
+                # inlined evaluations compiled into a step 8 % slower at 1024 envs.
+                evaluate_env(b, model, g, views, tau_offset, use_reference)
             for step in range(n_steps):
                 last = step == n_steps - 1
                 for i in range(n):
@@ -213,23 +201,7 @@ def _compiled_body(parallel: bool):
                     st_filt[b, i, 0] += dt * ctrl[b, i, 2]
                     st_filt[b, i, 1] += dt * ctrl[b, i, 3]
                 st_time[b] += dt
-                evaluate_env(
-                    b,
-                    model,
-                    g,
-                    st_eta,
-                    st_nu,
-                    st_mu,
-                    st_theta,
-                    st_filt,
-                    seg,
-                    nseg,
-                    offsets,
-                    ctrl,
-                    kin,
-                    tau_offset,
-                    use_reference,
-                )
+                evaluate_env(b, model, g, views, tau_offset, use_reference)
             formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
             if sea_p.enabled:
                 noise_pos[b] += n_steps

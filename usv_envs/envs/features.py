@@ -144,37 +144,14 @@ class Features:
         from usv_envs.envs import features_kernel
 
         st = sim.state
-        lookahead, limits, scales, weights, corridor, dist, coord, frame, residual = self.constants
+        state = (st.eta, st.nu, st.mu, st.ctrl, st.theta, st.segments, st.n_segments, st.offsets)
+        actions = (last_action, energy_rate, action_change)
         # A threaded simulation computes its features on the same threads (its step has just
         # set numba's thread count).
-        kernel = (
-            features_kernel.compute_features_parallel
-            if sim.parallel
-            else features_kernel.compute_features
-        )
-        kernel(
-            st.eta,
-            st.nu,
-            st.mu,
-            st.ctrl,
-            st.theta,
-            st.segments,
-            st.n_segments,
-            lookahead,
-            last_action,
-            limits,
-            energy_rate,
-            action_change,
-            scales,
-            weights,
-            corridor,
-            dist,
-            coord,
-            st.offsets,
-            frame,
-            residual,
-            *self.outputs,
-        )
+        if sim.parallel:
+            features_kernel.compute_features_parallel(state, actions, self.constants, self.outputs)
+        else:
+            features_kernel.compute_features_all(state, actions, self.constants, self.outputs)
         if self.has_custom:
             self.apply_custom(sim, last_action, energy_rate, action_change)
         return self._obs.copy(), self._terms, self._reason > 0, self._reason, self._vessel

@@ -98,20 +98,23 @@ _TABLE_KEY = tuple(
 
 
 def _compiled_features(table_key: tuple):
-    def compute_features(
-        eta, nu, mu, ctrl, theta, seg, nseg, lookahead, last_action, limits, energy_rate,
-        action_change, scales, weights, corridor, observe_dist, observe_coord, offsets, frame,
-        residual, obs, terms, reason, vessel,
-    ):  # pragma: no cover - compiled  # fmt: skip
-        """Fill obs (B, N, D) float32, terms (B, N, T + 1) (last column: total), reason and
-        vessel (B,).
+    def compute_features(state, actions, constants, outputs, lo, hi):  # pragma: no cover
+        """Features of envs lo .. hi - 1 of the batch, into ``outputs`` = (obs (B, N, D)
+        float32, terms (B, N, T + 1) (last column: total), reason (B,), vessel (B,)).
 
-        scales: the vector declared by ``term_kernels.SCALES`` (read by name); weights: one
-        per reward term, in REWARD_TERMS order (``terms.WEIGHT_KEYS``). corridor < 0
-        disables the corridor check.
+        state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets) (``SimState`` fields);
+        actions = (last_action, energy_rate, action_change) (B, N, ...); constants =
+        ``Features.constants``: (lookahead, limits, scales (``term_kernels.SCALES``, read by
+        name), weights (one per reward term, in REWARD_TERMS order), corridor (< 0: no
+        corridor check), observe_dist, observe_coord, frame, residual).
         """
+        eta, nu, mu, ctrl, theta, seg, nseg, offsets = state
+        last_action, energy_rate, action_change = actions
+        (lookahead, limits, scales, weights, corridor) = constants[:5]
+        (observe_dist, observe_coord, frame, residual) = constants[5:]
+        obs, terms, reason, vessel = outputs
         _ = table_key  # read here, so that it is part of the closure (see above)
-        n_envs, n = eta.shape[0], eta.shape[1]
+        n = eta.shape[1]
         cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
         sin_psi = np.empty(n)
         # Borrowed once (usv_envs.numba_ext): the rows bind these arrays many times per
@@ -133,7 +136,7 @@ def _compiled_features(table_key: tuple):
         )
         weights = borrowed(weights)
         n_terms = terms.shape[2] - 1
-        for b in range(n_envs):
+        for b in range(lo, hi):
             for i in range(n):
                 cos_psi[i] = math.cos(eta[b, i, 2])
                 sin_psi[i] = math.sin(eta[b, i, 2])
@@ -167,74 +170,32 @@ def _compiled_features(table_key: tuple):
 compute_features = _compiled_features(_TABLE_KEY)
 
 
+@njit(cache=True)
+def compute_features_all(state, actions, constants, outputs):  # pragma: no cover - compiled
+    """:func:`compute_features` of every env. Called from Python, so that its call of the
+    kernel (lo = 0, a literal) types as the fused step's does: one compilation serves both."""
+    compute_features(state, actions, constants, outputs, 0, state[0].shape[0])
+
+
 # Envs in contiguous chunks, which numba deals out to its threads: enough chunks to balance
 # dozens of threads, few enough that slicing them costs nothing next to their work.
 _THREAD_CHUNKS = 64
 
 
 @njit(cache=True, parallel=True)
-def compute_features_parallel(
-    eta,
-    nu,
-    mu,
-    ctrl,
-    theta,
-    seg,
-    nseg,
-    lookahead,
-    last_action,
-    limits,
-    energy_rate,
-    action_change,
-    scales,
-    weights,
-    corridor,
-    observe_dist,
-    observe_coord,
-    offsets,
-    frame,
-    residual,
-    obs,
-    terms,
-    reason,
-    vessel,
-):  # pragma: no cover - compiled
-    """:func:`compute_features` on numba's threads, over chunks of envs: the same numbers,
-    for the threaded vector env (where the serial features took a seventh of a step).
+def compute_features_parallel(state, actions, constants, outputs):  # pragma: no cover
+    """:func:`compute_features` of every env on numba's threads, over chunks of envs: the
+    same numbers, for the threaded vector env (where the serial features took a seventh of a
+    step).
 
-    Each chunk is a serial call on the chunk's slices: the body stays one compiled function
+    Each chunk is a serial call for the chunk's envs: the body stays one compiled function
     (a parallel compilation of it took 35 s more on a cold cache), and arrays borrowed inside
     a parallel loop are avoided (numba's parfor pass dropped writes to them; see
     usv_envs/simulator.py).
     """
-    n_envs = eta.shape[0]
+    n_envs = state[0].shape[0]
     n_chunks = min(n_envs, _THREAD_CHUNKS)
     for c in prange(n_chunks):
         lo = c * n_envs // n_chunks
         hi = (c + 1) * n_envs // n_chunks
-        compute_features(
-            eta[lo:hi],
-            nu[lo:hi],
-            mu[lo:hi],
-            ctrl[lo:hi],
-            theta[lo:hi],
-            seg[lo:hi],
-            nseg[lo:hi],
-            lookahead,
-            last_action[lo:hi],
-            limits,
-            energy_rate[lo:hi],
-            action_change[lo:hi],
-            scales,
-            weights,
-            corridor,
-            observe_dist,
-            observe_coord,
-            offsets[lo:hi],
-            frame,
-            residual,
-            obs[lo:hi],
-            terms[lo:hi],
-            reason[lo:hi],
-            vessel[lo:hi],
-        )
+        compute_features(state, actions, constants, outputs, lo, hi)

@@ -78,7 +78,8 @@ def pack_step_constants(
 
 @register_jitable(inline="always")
 def _step_constants(c):  # pragma: no cover - compiled
-    """The constants of a :func:`pack_step_constants` array (scalars, then borrowed views)."""
+    """The constants of a :func:`pack_step_constants` array: the step's scalars, the action
+    scale, and the features' constants (borrowed views and scalars, as Features.constants)."""
     n_scales, n_weights = int(c[_N_SCALES]), int(c[_N_WEIGHTS])
     o = N_CONSTANT_SCALARS
     action_scale = borrowed_block(c, o, (2,))
@@ -86,24 +87,19 @@ def _step_constants(c):  # pragma: no cover - compiled
     scales = borrowed_block(c, o + 4, (n_scales,))
     weights = borrowed_block(c, o + 4 + n_scales, (n_weights,))
     lookahead = borrowed_block(c, o + 4 + n_scales + n_weights, (int(c[_N_LOOKAHEAD]),))
-    return (
-        int(c[_N_STEPS]),
-        c[_DT],
-        c[_USE_REFERENCE] != 0.0,
-        int(c[_N_VESSELS]),
-        int(c[_MAX_SEGMENTS]),
-        c[_INV_PERIOD],
+    features = (  # in the order of Features.constants
+        lookahead,
+        limits,
+        scales,
+        weights,
         c[_CORRIDOR],
         c[_OBSERVE_DIST] != 0.0,
         c[_OBSERVE_COORD] != 0.0,
         int(c[_FRAME]),
         c[_RESIDUAL] != 0.0,
-        action_scale,
-        limits,
-        scales,
-        weights,
-        lookahead,
     )
+    scalars = (int(c[_N_STEPS]), c[_DT], c[_USE_REFERENCE] != 0.0, int(c[_N_VESSELS]))
+    return (*scalars, int(c[_MAX_SEGMENTS]), c[_INV_PERIOD], action_scale, features)
 
 
 # The step's action bookkeeping, views of one flat float64 buffer (see StepPipeline).
@@ -177,24 +173,9 @@ def env_step(
     Returns STEP_DONE, or refuses before writing anything: STEP_BAD_ACTION (a non-finite
     action; finite ones are clipped to [-1, 1] here) or STEP_NOISE_SHORT (refill the noise
     of ``noise_end``, then call again). Checking here saves two compiled calls a step."""
-    (
-        n_steps,
-        dt,
-        use_reference,
-        n_vessels,
-        max_segments,
-        inv_period,
-        corridor,
-        observe_dist,
-        observe_coord,
-        frame,
-        residual,
-        action_scale,
-        limits,
-        scales,
-        weights,
-        lookahead,
-    ) = _step_constants(constants)
+    n_steps, dt, use_reference, n_vessels, max_segments, inv_period, action_scale, features = (
+        _step_constants(constants)
+    )
     refusal = _refusal(action, noise_pos, noise_end, active, n_steps)
     if refusal != STEP_DONE:
         return refusal
@@ -219,32 +200,9 @@ def env_step(
     st = state_views(buf, n_envs, n_vessels, max_segments)
     eta, nu, mu, theta, time, energy, ctrl, record, seg, offsets = _feature_state(st)
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
-    compute_features(
-        eta,
-        nu,
-        mu,
-        ctrl,
-        theta,
-        seg,
-        nseg,
-        lookahead,
-        last_action,
-        limits,
-        energy_rate,
-        change,
-        scales,
-        weights,
-        corridor,
-        observe_dist,
-        observe_coord,
-        offsets,
-        frame,
-        residual,
-        obs,
-        terms,
-        reason,
-        vessel,
-    )
+    state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets)
+    outputs = (obs, terms, reason, vessel)
+    compute_features(state, (last_action, energy_rate, change), features, outputs, 0, n_envs)
     if info_terms >= 0:
         gather_info(time, ctrl, nu, energy, record, terms, info_terms, info_out, info_vec)
     return STEP_DONE
