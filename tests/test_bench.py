@@ -65,3 +65,13 @@ def test_ppo_share_runs_the_shipped_residual_config():
     assert 0.0 < result["env_share"] < 1.0
     assert result["ppo_steps_per_s"] > 0
     assert result["config"] == "training/configs/ppo.yaml [residual]"
+
+
+def test_bench_compile_times_a_fresh_process():
+    from training import bench_compile
+
+    # The default cache (warm after the rest of the suite, or compiled here once).
+    times = bench_compile._run(bench_compile._SINGLE, "", plain=False)
+    assert set(times) == {"import", "reset", "first_step", "total"}
+    assert all(value >= 0 for value in times.values())
+    assert times["total"] >= times["reset"]
