@@ -20,9 +20,11 @@ from usv_envs.observer import observer_rate
 from usv_envs.params import ControllerParams
 from usv_envs.paths import base_point, offset_path_frame, offset_point
 from usv_envs.sea import sea_advance
-from usv_envs.sim_state import KIN
+from usv_envs.sim_state import DYN, KIN
 
 FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
+_X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
+_MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
 _COS_CHI_D, _SIN_CHI_D, _SPEED_FACTOR = KIN["cos_chi_d"], KIN["sin_chi_d"], KIN["speed_factor"]
 
@@ -141,26 +143,27 @@ def rotated(c0, s0, d, angle):  # pragma: no cover - compiled
 def derivative(
     plant, model, g, y, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r, te_u, te_v, te_r, k, stage
 ):  # pragma: no cover - compiled
-    """Time derivative of the integrated vessel states y (length N_DYN) into k[stage], given
-    cos/sin(psi) and the offset-path point and tangent at theta = y[9].
+    """Time derivative of the integrated vessel states y (sim_state.DYN_FIELDS) into
+    k[stage], given ``geometry`` = cos/sin(psi) and the offset-path point, tangent cos/sin
+    and speed factor at theta (cp, sp, x_d, y_d, cd, sd, sf).
 
     Called four times per vessel and physics step, so it avoids every angle it does not
     need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
     """
-    u, v, r = y[3], y[4], y[5]
+    u, v, r = y[_U], y[_V], y[_R]
     du, dv, dr = body_acceleration(plant, u, v, r, tau_u, tau_r, te_u, te_v, te_r)
-    m0, m1, m2 = observer_rate(model, g, y[6], y[7], y[8], u, v, r, tau_u, tau_r)
-    x_e = cd * (y[0] - x_d) + sd * (y[1] - y_d)  # eq. (4)
-    k[stage, 0] = u * cp - v * sp  # eq. (1)
-    k[stage, 1] = u * sp + v * cp
-    k[stage, 2] = r
-    k[stage, 3] = du
-    k[stage, 4] = dv
-    k[stage, 5] = dr
-    k[stage, 6] = m0
-    k[stage, 7] = m1
-    k[stage, 8] = m2
-    k[stage, 9] = path_parameter_rate_body(
+    m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau_u, tau_r)
+    x_e = cd * (y[_X] - x_d) + sd * (y[_Y] - y_d)  # eq. (4)
+    k[stage, _X] = u * cp - v * sp  # eq. (1)
+    k[stage, _Y] = u * sp + v * cp
+    k[stage, _PSI] = r
+    k[stage, _U] = du
+    k[stage, _V] = dv
+    k[stage, _R] = dr
+    k[stage, _MU0] = m0
+    k[stage, _MU1] = m1
+    k[stage, _MU2] = m2
+    k[stage, _THETA] = path_parameter_rate_body(
         u, v, cp * cd + sp * sd, sp * cd - cp * sd, x_e, g.k_x, sf
     )
 

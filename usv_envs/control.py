@@ -66,6 +66,43 @@ def _clip(value: float, limit: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def _yaw_reference(g, psi_d, filt0, filt1, chi_d_dot, y_e, y_e_dot, beta_dot):
+    """(psi_ref [rad], r_d [rad/s], r_d_dot [rad/s^2], and the r_d filter's derivatives)
+    from the r_d source (docs/model.md#heading-law)."""
+    psi_ref = psi_d
+    if g.rd_source == RD_PREFILTER:
+        r_d = filt1
+        r_d_dot = g.w_f * g.w_f * wrap(psi_d - filt0) - 2.0 * g.w_f * filt1
+        psi_ref = filt0
+        fd0, fd1 = filt1, r_d_dot
+    elif g.rd_source == RD_NUMERICAL:
+        r_d = wrap(psi_d - filt0) / g.t_num
+        r_d_dot = (r_d - filt1) / g.t_num
+        fd0, fd1 = r_d, r_d_dot
+    else:
+        r_d = analytic_rd(chi_d_dot, y_e, y_e_dot, beta_dot, g.delta)
+        r_d_dot = (r_d - filt0) / g.t_f
+        fd0, fd1 = r_d_dot, 0.0
+    return psi_ref, r_d, r_d_dot, fd0, fd1
+
+
+@njit(cache=True, inline="always")
+def _heading_torque(m, g, u, v, r, d3, h2, psi_t, r_d, r_d_dot):
+    """The sliding-mode heading law's saturated yaw moment tau_r [N m] (eq. 18, C10)."""
+    r_t = r - r_d
+    if g.surface_bound > 0.0:
+        s_surf = r_t + g.lam * g.surface_bound * math.tanh(psi_t / g.surface_bound)
+    else:
+        s_surf = r_t + g.lam * psi_t
+    feedback = r_d_dot - g.lam * r_t - g.k_tr * s_surf  # desired r_dot [rad/s^2]
+    if g.heading_law == HEADING_PRINTED:
+        tau_r = -m.m33 * ((m.m11 - m.m22) / m.m33 * u * v - d3 / m.m33 * r + h2) + feedback
+    else:
+        tau_r = -(m.m11 - m.m22) * u * v + d3 * r - h2 + m.m33 * feedback
+    return _clip(tau_r, g.max_torque)
+
+
+@njit(cache=True, inline="always")
 def reference_control(
     m: VesselParams,
     g: ControllerParams,
@@ -141,33 +178,11 @@ def reference_control(
     beta_dot = (u * dv - v * du) / speed2 if speed2 > 1e-9 else 0.0
     y_e_dot = u * sin_rel + v * cos_rel - x_e * chi_d_dot  # U sin(chi_e) - x_e chi_d_dot
 
-    psi_ref = psi_d
-    if g.rd_source == RD_PREFILTER:
-        r_d = filt1
-        r_d_dot = g.w_f * g.w_f * wrap(psi_d - filt0) - 2.0 * g.w_f * filt1
-        psi_ref = filt0
-        fd0, fd1 = filt1, r_d_dot
-    elif g.rd_source == RD_NUMERICAL:
-        r_d = wrap(psi_d - filt0) / g.t_num
-        r_d_dot = (r_d - filt1) / g.t_num
-        fd0, fd1 = r_d, r_d_dot
-    else:
-        r_d = analytic_rd(chi_d_dot, y_e, y_e_dot, beta_dot, g.delta)
-        r_d_dot = (r_d - filt0) / g.t_f
-        fd0, fd1 = r_d_dot, 0.0
-
+    psi_ref, r_d, r_d_dot, fd0, fd1 = _yaw_reference(
+        g, psi_d, filt0, filt1, chi_d_dot, y_e, y_e_dot, beta_dot
+    )
     psi_t = wrap(psi - psi_ref)
-    r_t = r - r_d
-    if g.surface_bound > 0.0:
-        s_surf = r_t + g.lam * g.surface_bound * math.tanh(psi_t / g.surface_bound)
-    else:
-        s_surf = r_t + g.lam * psi_t
-    feedback = r_d_dot - g.lam * r_t - g.k_tr * s_surf  # desired r_dot [rad/s^2]
-    if g.heading_law == HEADING_PRINTED:
-        tau_r = -m.m33 * ((m.m11 - m.m22) / m.m33 * u * v - d3 / m.m33 * r + h2) + feedback
-    else:
-        tau_r = -(m.m11 - m.m22) * u * v + d3 * r - h2 + m.m33 * feedback
-    tau_r = _clip(tau_r, g.max_torque)
+    tau_r = _heading_torque(m, g, u, v, r, d3, h2, psi_t, r_d, r_d_dot)
 
     out[b, i, _TAU_U] = tau_u
     out[b, i, _TAU_R] = tau_r

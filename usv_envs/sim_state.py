@@ -58,7 +58,21 @@ KIN_FIELDS = (
     "speed_factor",  # |dp_i/ds| at theta [-]
 )
 N_KIN = len(KIN_FIELDS)
-N_DYN = 10  # integrated per-vessel states: x, y, psi, u, v, r, mu0, mu1, mu2, theta
+# The per-vessel states RK4 integrates, in the order of its state vector.
+DYN_FIELDS = (
+    "x",  # [m]
+    "y",  # [m]
+    "psi",  # [rad]
+    "u",  # [m/s]
+    "v",  # [m/s]
+    "r",  # [rad/s]
+    "mu0",  # observer states [N]
+    "mu1",  # [N]
+    "mu2",  # [N m]
+    "theta",  # path parameter [m]
+)
+N_DYN = len(DYN_FIELDS)
+DYN = column_index(DYN_FIELDS)
 
 # Columns of the per-vessel kin and record rows (the kernels read them as constants).
 KIN = column_index(KIN_FIELDS)

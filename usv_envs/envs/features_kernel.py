@@ -47,48 +47,97 @@ def _jitable(name: str, lines: list[str], namespace: dict):
     return register_jitable(generated_function(name, source, namespace))
 
 
-_UNPACK = [f"    {', '.join(INPUTS)} = inputs", f"    {', '.join(ENV_INPUTS)} = env"]
-
-
-def _vessel_writer():
-    """``write_vessel(inputs, env, b, i, o, t, weights, *flags)``: every present observation
-    row into ``o``, then reward term r into ``t[r]`` (with weight r)."""
-    lines = [f"def write_vessel(inputs, env, b, i, o, t, weights, {', '.join(_FLAGS)}):"]
-    lines += [*_UNPACK, "    k = 0"]
-    namespace = {}
+def _observation_lines(namespace: dict) -> list[str]:
+    lines = []
     for r, row in enumerate(OBSERVATIONS):
         namespace[f"obs{r}"] = row.kernel
         call = f"k = {_call('obs', r, row, 'k')}"
         if row.option:
-            lines += [f"    if {OPTIONS[row.option][1]}:", f"        {call}"]
+            lines += [f"if {OPTIONS[row.option][1]}:", f"    {call}"]
         else:
-            lines.append(f"    {call}")
+            lines.append(call)
+    return lines
+
+
+def _reward_lines(namespace: dict) -> list[str]:
+    lines = []
     for r, row in enumerate(REWARDS):
         namespace[f"reward{r}"] = row.kernel
-        lines.append(f"    t[{r}] = {_call('reward', r, row, f'weights[{r}]')}")
-    return _jitable("write_vessel", lines, namespace)
+        lines.append(f"t[{r}] = {_call('reward', r, row, f'weights[{r}]')}")
+    return lines
 
 
-def _termination_check():
-    """``termination(inputs, env, b, n) -> (code, vessel)``: the last row any vessel meets
-    (code = row + 1) and the first vessel that meets it; (0, -1) when none does."""
-    lines = ["def termination(inputs, env, b, n):", *_UNPACK, "    code = 0", "    who = -1"]
-    namespace = {}
+def _termination_lines(namespace: dict) -> list[str]:
+    """code, who: the last row any vessel meets (code = row + 1) and the first vessel that
+    meets it; (0, -1) when none does."""
+    lines = ["code = 0", "who = -1"]
     for r, row in enumerate(TERMINATIONS):
         namespace[f"end{r}"] = row.kernel
         lines += [
-            "    for i in range(n):",
-            f"        if {_call('end', r, row, 'i')}:",
-            f"            code = {r + 1}",
-            "            who = i",
-            "            break",
+            "for i in range(n):",
+            f"    if {_call('end', r, row, 'i')}:",
+            f"        code = {r + 1}",
+            "        who = i",
+            "        break",
         ]
-    lines.append("    return code, who")
-    return _jitable("termination", lines, namespace)
+    return lines
 
 
-_write_vessel = _vessel_writer()
-_termination = _termination_check()
+def _indented(lines: list[str], depth: int) -> list[str]:
+    return [" " * (4 * depth) + line for line in lines]
+
+
+def _batch_writer():
+    """``features_of_envs(inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, weights,
+    *flags)``: for each env b in lo .. hi - 1, the termination rows, then each vessel's
+    observation rows into ``obs[b, i]`` and reward rows into ``terms[b, i]`` (with their
+    sum last). One call per batch: a call per vessel, with these arguments, cost more than
+    the rows."""
+    namespace = {"math": math, "formation_cost": formation_cost}
+    params = "inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, weights"
+    head = f"def features_of_envs({params}, {', '.join(_FLAGS)}):"
+    env_lines = [
+        "for i in range(n):",
+        "    cos_psi[i] = math.cos(eta[b, i, 2])",
+        "    sin_psi[i] = math.sin(eta[b, i, 2])",
+        "team = 0.0",
+        "for i in range(n):",
+        "    team += formation_cost(ctrl, scales, b, i)",
+        "team /= n",
+        "theta_mean = 0.0",
+        "for i in range(n):",
+        "    theta_mean += theta[b, i]",
+        "theta_mean /= n",
+        "seg_b = seg[b]",
+        "nseg_b = nseg[b]",
+        "terminated = False",
+        *_termination_lines(namespace),
+        "reason[b] = code",
+        "vessel[b] = who",
+        "terminated = code > 0",
+        "for i in range(n):",
+        "    o = obs[b, i]",
+        "    t = terms[b, i]",
+        "    k = 0",
+        *_indented(_observation_lines(namespace), 1),
+        *_indented(_reward_lines(namespace), 1),
+        "    total = 0.0",
+        "    for m in range(n_terms):",
+        "        total += t[m]",
+        "    t[n_terms] = total",
+    ]
+    lines = [
+        head,
+        f"    {', '.join(INPUTS)} = inputs",
+        "    n = eta.shape[1]",
+        "    n_terms = terms.shape[2] - 1",
+        "    for b in range(lo, hi):",
+        *_indented(env_lines, 2),
+    ]
+    return _jitable("features_of_envs", lines, namespace)
+
+
+_features_of_envs = _batch_writer()
 # What the generated functions call, in order: part of compute_features' closure, so that
 # numba's disk cache (keyed by a function's code and closure) keeps one compilation per table.
 _TABLE_KEY = tuple(
@@ -134,35 +183,10 @@ def _compiled_features(table_key: tuple):
             borrowed(reason),
             borrowed(vessel),
         )
-        weights = borrowed(weights)
-        n_terms = terms.shape[2] - 1
-        for b in range(lo, hi):
-            for i in range(n):
-                cos_psi[i] = math.cos(eta[b, i, 2])
-                sin_psi[i] = math.sin(eta[b, i, 2])
-            team = 0.0
-            for i in range(n):
-                team += formation_cost(ctrl, scales, b, i)
-            team /= n
-            theta_mean = 0.0
-            for i in range(n):
-                theta_mean += theta[b, i]
-            theta_mean /= n
-            # Termination first: the termination and alive terms need it.
-            env = (seg[b], nseg[b], theta_mean, team, False)
-            code, who = _termination(inputs, env, b, n)
-            reason[b] = code
-            vessel[b] = who
-            env = (seg[b], nseg[b], theta_mean, team, code > 0)
-            for i in range(n):
-                t = terms[b, i]
-                _write_vessel(
-                    inputs, env, b, i, obs[b, i], t, weights, observe_coord, observe_dist, residual
-                )
-                total = 0.0
-                for m in range(n_terms):
-                    total += t[m]
-                t[n_terms] = total
+        _features_of_envs(
+            inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, borrowed(weights),
+            observe_coord, observe_dist, residual,
+        )  # fmt: skip
 
     return njit(cache=True)(compute_features)
 
