@@ -211,6 +211,8 @@ class FormationSim:
             self._noise_pos[b] = 0
             self._noise_end[b] = 0
         config = self.config
+        if self.parallel:  # numba's threads are started (and sized) before a threaded kernel
+            _use_threads(self.num_threads)
         initialise(
             st, config.model, config.gains, self._params, self._noise, self._noise_pos,
             self._work, np.asarray(envs, dtype=np.int64), self.parallel,
