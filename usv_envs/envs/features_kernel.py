@@ -116,7 +116,6 @@ def _batch_writer():
         "theta_mean /= n",
         "seg_b = seg[b]",
         "nseg_b = nseg[b]",
-        "terminated = False",
         *_termination_lines(namespace),
         "reason[b] = code",
         "vessel[b] = who",
@@ -177,26 +176,15 @@ def _compiled_features(table_key: tuple):
         n = eta.shape[1]
         cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
         sin_psi = np.empty(n)
-        # Borrowed once (usv_envs.numba_ext): the rows bind these arrays many times per
-        # vessel. In term_kernels.INPUTS order.
-        ctrl, scales, theta, seg, nseg = (
-            borrowed(ctrl), borrowed(scales), borrowed(theta), borrowed(seg), borrowed(nseg)
-        )  # fmt: skip
+        # In term_kernels.INPUTS order; the generated function borrows the arrays.
         inputs = (
-            borrowed(eta), borrowed(nu), borrowed(mu), ctrl, theta, borrowed(offsets),
-            borrowed(lookahead), borrowed(last_action), borrowed(energy_rate),
-            borrowed(action_change), borrowed(limits), scales, borrowed(cos_psi),
-            borrowed(sin_psi), corridor, frame, scales[_S_OBS_LIMIT],
+            eta, nu, mu, ctrl, theta, offsets, lookahead, last_action, energy_rate,
+            action_change, limits, scales, cos_psi, sin_psi, corridor, frame,
+            scales[_S_OBS_LIMIT],
         )  # fmt: skip
-        obs, terms, reason, vessel = (
-            borrowed(obs),
-            borrowed(terms),
-            borrowed(reason),
-            borrowed(vessel),
-        )
         _features_of_envs(
-            inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, borrowed(weights),
-            observe_coord, observe_dist, residual,
+            inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, weights, observe_coord,
+            observe_dist, residual,
         )  # fmt: skip
 
     return njit(cache=True)(compute_features)
