@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -67,3 +68,19 @@ def test_custom_terms_example_runs(capsys):
     assert env.observation_space("usv_0").shape == (len(env.observation_names),)
     assert venv.single_observation_space.shape == (3, len(env.observation_names))
     assert capsys.readouterr().out.startswith("leader_distance ")
+    assert env.termination_reasons[-1] == "collision"
+
+
+def test_the_collision_example_flags_the_close_pair():
+    namespace: dict = {"__name__": "example"}
+    exec(compile(_example("terms"), str(DOC), "exec"), namespace)
+    env = namespace["env"]
+    state = env.sim.state
+    state.eta[0, 2] = state.eta[0, 0] + [1.0, 0.0, 0.0]  # vessel 2 1 m off vessel 0,
+    state.nu[0, 2] = state.nu[0, 0]  # on its heading, at its velocity
+    ctx = SimpleNamespace(sim=env.sim)
+    np.testing.assert_array_equal(namespace["too_close"](ctx), [[True, False, True]])
+    *_, terminations, _, infos = env.step({a: np.zeros(2) for a in env.agents})
+    assert all(terminations.values())
+    assert env.termination_reasons[infos["usv_0"]["termination_reason"]] == "collision"
+    assert infos["usv_0"]["terminated_by"] == 0

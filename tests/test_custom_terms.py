@@ -1,4 +1,5 @@
-"""The user's own observation entries and reward terms (usv_envs.envs.custom_terms)."""
+"""The user's own observation entries, reward terms and termination conditions
+(usv_envs.envs.custom_terms)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,17 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from usv_envs import ConfigError, FormationVectorEnv, ObservationTerm, RewardTerm, formation_v0
+from usv_envs import (
+    TERMINATION_REASONS,
+    ConfigError,
+    FormationVectorEnv,
+    ObservationTerm,
+    RewardTerm,
+    TerminationTerm,
+    formation_v0,
+    termination_reason,
+)
+from usv_envs.envs.features import REWARD_TERMS
 
 
 def surge_and_sway(ctx):
@@ -125,3 +136,128 @@ def test_a_term_of_the_wrong_shape_is_named():
     env = formation_v0.parallel_env(observation_terms=[bad])
     with pytest.raises(ValueError, match="'wrong' returned shape"):
         env.reset(seed=0)
+
+
+# ---------------------------------------------------------------- termination terms
+END_TIME = 6.0  # [s]
+
+
+def vessel_2_late(ctx):
+    """Vessel 2 "fails" once END_TIME has passed (an inspection deadline, say)."""
+    hit = np.zeros(ctx.sim.state.theta.shape, dtype=bool)
+    hit[:, 2] = ctx.sim.state.time >= END_TIME
+    return hit
+
+
+def always(ctx):
+    return np.ones(ctx.sim.state.theta.shape, dtype=bool)
+
+
+def ended_flag(ctx):
+    return np.broadcast_to(ctx.terminated[:, None], ctx.sim.state.theta.shape).astype(float)
+
+
+LATE = TerminationTerm("late", vessel_2_late, "vessel 2 after 6 s")
+
+
+def test_a_termination_term_ends_the_episode_with_its_own_code():
+    plain = formation_v0.parallel_env(scenario="random")
+    env = formation_v0.parallel_env(
+        scenario="random", termination_terms=[LATE], reward_terms=[RewardTerm("ended", ended_flag)]
+    )
+    assert env.termination_reasons == (*TERMINATION_REASONS, "late")
+    assert termination_reason(1) == env.termination_reasons[1]
+    plain.reset(seed=3)
+    env.reset(seed=3)
+    actions = {a: np.zeros(2) for a in env.possible_agents}
+    for _ in range(100):
+        p_obs, p_rew, p_term, _, p_info = plain.step(actions)
+        obs, rew, term, trunc, info = env.step(actions)
+        for agent in env.possible_agents:  # the physics is the same: only the end differs
+            np.testing.assert_array_equal(obs[agent], p_obs[agent])
+        if env.sim.state.time[0] < END_TIME:
+            assert not any(term.values()) and rew == p_rew
+            assert info["usv_0"]["termination_reason"] == 0
+            continue
+        assert all(term.values()) and not any(trunc.values()) and not any(p_term.values())
+        cfg = env.cfg
+        for agent in env.possible_agents:
+            i = info[agent]
+            assert i["termination_reason"] == len(TERMINATION_REASONS)
+            assert i["terminated_by"] == 2
+            assert i["reward_alive"] == 0.0 and p_info[agent]["reward_alive"] == cfg.w_alive
+            assert i["reward_termination"] == -cfg.termination_penalty
+            assert i["reward_ended"] == 1.0  # custom rewards see the custom termination
+            change = -cfg.w_alive - cfg.termination_penalty + 1.0
+            assert rew[agent] == pytest.approx(p_rew[agent] + change, abs=1e-9)
+            assert rew[agent] == pytest.approx(
+                sum(i[f"reward_{name}"] for name in REWARD_TERMS) + 1.0, abs=1e-9
+            )
+        break
+    else:
+        raise AssertionError("the termination term never ended the episode")
+    assert env.sim.state.time[0] == pytest.approx(END_TIME, abs=env.cfg.agent_period)
+
+
+def test_a_builtin_termination_takes_precedence():
+    env = formation_v0.parallel_env(
+        scenario="random", corridor=0.01, termination_terms=[TerminationTerm("any", always)]
+    )
+    env.reset(seed=0)
+    *_, term, _, info = env.step({a: np.zeros(2) for a in env.possible_agents})
+    assert all(term.values()) and info["usv_0"]["termination_reason"] == 1  # corridor
+
+
+@pytest.mark.parametrize("diagnostics", [True, False])
+def test_both_backends_end_episodes_on_termination_terms(diagnostics):
+    kwargs = {"scenario": "random", "termination_terms": [LATE], "reward_terms": REW}
+    kwargs["diagnostics"] = diagnostics
+    fast = FormationVectorEnv(3, backend="numba", **kwargs)
+    ref = FormationVectorEnv(3, backend="numpy", **kwargs)
+    assert fast.termination_reasons[-1] == "late"
+    fast.reset(seed=5)
+    ref.reset(seed=5)
+    ended = 0
+    steps = round(END_TIME / fast.cfg.agent_period) + 1
+    for _ in range(steps):  # past END_TIME: every env ends once, then restarts (same step)
+        a = np.zeros((3, 3, 2))
+        o1, r1, t1, _, i1 = fast.step(a)
+        o2, r2, t2, _, i2 = ref.step(a)
+        np.testing.assert_allclose(o1, o2, atol=1e-6)
+        np.testing.assert_allclose(r1, r2, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(t1, t2)
+        np.testing.assert_array_equal(i1["termination_reason"], i2["termination_reason"])
+        if t1.any():
+            assert (i1["termination_reason"][t1] == len(TERMINATION_REASONS)).all()
+            assert (i1["terminated_by"][t1] == 2).all()
+            if diagnostics:
+                np.testing.assert_array_equal(i1["reward_alive"][t1], 0.0)
+        ended += int(t1.sum())
+    assert ended == 3
+
+
+@pytest.mark.parametrize(
+    ("term", "match"),
+    [
+        (TerminationTerm("odd", lambda ctx: np.zeros(ctx.sim.state.theta.shape)), "expected bool"),
+        (TerminationTerm("short", lambda ctx: np.zeros(3, bool)), "of shape"),
+    ],
+)
+def test_a_termination_term_of_the_wrong_kind_is_named(term, match):
+    env = formation_v0.parallel_env(termination_terms=[term])
+    with pytest.raises(ValueError, match=match):
+        env.reset(seed=0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"termination_terms": [TerminationTerm("corridor", always)]}, "'corridor' is already"),
+        ({"termination_terms": [RewardTerm("x", always)]}, "not TerminationTerm"),
+        ({"termination_terms": TerminationTerm("x", always)}, "list or tuple"),
+        ({"termination_terms": [TerminationTerm("x", 3)]}, "not callable"),
+    ],
+)
+def test_bad_termination_terms_are_refused_at_construction(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        formation_v0.parallel_env(**kwargs)

@@ -11,7 +11,7 @@ from usv_envs.envs import (
     USVPathFollowingEnv,
 )
 from usv_envs.envs.agent_vector import AgentVectorEnv
-from usv_envs.envs.custom_terms import ObservationTerm, RewardTerm, TermContext
+from usv_envs.envs.custom_terms import ObservationTerm, RewardTerm, TermContext, TerminationTerm
 from usv_envs.envs.features import TERMINATION_REASONS, termination_reason
 from usv_envs.envs.scenario import PaperScenario, RandomScenario
 from usv_envs.envs.scenario_base import Scenario
@@ -46,6 +46,7 @@ __all__ = [
     "SeaParams",
     "SimConfig",
     "TermContext",
+    "TerminationTerm",
     "USVFormationEnv",
     "USVPathFollowingEnv",
     "VesselParams",

@@ -41,6 +41,7 @@ class AgentVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_names = self.formations.observation_names
+        self.termination_reasons = self.formations.termination_reasons
 
     def reset(
         self, seed: int | Sequence[int] | None = None, options: dict | None = None

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from usv_envs.envs.config_checks import Checker, ConfigError, plain, short_repr
+from usv_envs.envs.custom_terms import CUSTOM_TERM_KEYS
 from usv_envs.envs.scenario_base import Scenario
 from usv_envs.envs.terms import WEIGHT_KEYS
 from usv_envs.params import MODEL_ERROR_SIDES, OFFSET_FRAMES, RD_SOURCES
@@ -101,6 +102,9 @@ class EnvConfig:
         (), "your own observation entries: `ObservationTerm`s, after the built-in ones"
     )
     reward_terms: tuple = _arg((), "your own reward terms: `RewardTerm`s, added to the reward")
+    termination_terms: tuple = _arg(
+        (), "your own termination conditions: `TerminationTerm`s, after the built-in ones"
+    )
 
     # ------------------------------------------------------------------ derived
     @property
@@ -177,7 +181,7 @@ class EnvConfig:
                 f"{', '.join(short_repr(k) for k in unknown)}; valid arguments: {valid})"
             )
         kwargs = {key: plain(value) for key, value in kwargs.items()}
-        for key in ("observation_terms", "reward_terms"):  # a list of terms is a tuple here
+        for key in CUSTOM_TERM_KEYS:  # a list of terms is a tuple here
             if isinstance(kwargs.get(key), list):
                 kwargs[key] = tuple(kwargs[key])
         for key, value in fixed.items():

@@ -75,6 +75,7 @@ class Features:
         self.custom = CustomTerms(cfg, n_envs, first_entry=len(builtin))
         self.has_custom = bool(self.custom)  # read every step: an attribute, not a call
         self.names = builtin + self.custom.names
+        self.termination_reasons = self.custom.reasons  # names of the reason codes
         self.obs_dim = len(self.names)
         n = cfg.n_vessels
         self._lookahead = np.asarray(cfg.lookahead, dtype=np.float64)
@@ -139,7 +140,7 @@ class Features:
                 pad = np.zeros((*obs.shape[:2], self.obs_dim - obs.shape[-1]), np.float32)
                 obs = np.concatenate([obs, pad], axis=-1)
                 ctx = TermContext(sim, last_action, action_change, energy_rate, terminated)
-                self.custom.apply(ctx, obs, terms)
+                terminated = self.custom.apply(ctx, obs, terms, reason, vessel).terminated
             return obs, terms, terminated, reason, vessel
         from usv_envs.envs import features_kernel
 
@@ -167,7 +168,7 @@ class Features:
         compiled features just filled."""
         terminated = self._reason > 0
         ctx = TermContext(sim, last_action, action_change, energy_rate, terminated)
-        self.custom.apply(ctx, self._obs, self._terms)
+        self.custom.apply(ctx, self._obs, self._terms, self._reason, self._vessel)
 
     # ------------------------------------------------------------------ observations
     def observations(self, sim: FormationSim, last_action: np.ndarray) -> np.ndarray:

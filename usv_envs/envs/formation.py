@@ -12,7 +12,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from usv_envs.envs.config import EnvConfig
-from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
+from usv_envs.envs.features import OBS_LIMIT, Features
 from usv_envs.envs.info import INFO_VECTOR_SLICES
 from usv_envs.envs.inputs import checked_seed, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
@@ -96,7 +96,9 @@ class FormationParallelEnv(ParallelEnv):
     exceeds 25 m/s or its state stops being finite. ``info["termination_reason"]`` is an int
     code into ``usv_envs.TERMINATION_REASONS`` (0 while running; 1 ``corridor``, 2
     ``spin_out``, 3 ``overspeed``, 4 ``non_finite``; ``usv_envs.termination_reason(code)``
-    names it) and ``info["terminated_by"]`` the index of the vessel (-1 while running).
+    names it; the codes of ``termination_terms``, your own conditions, follow, and
+    ``env.termination_reasons`` names them all) and ``info["terminated_by"]`` the index of
+    the vessel (-1 while running).
 
     ## Info
 
@@ -140,6 +142,8 @@ class FormationParallelEnv(ParallelEnv):
         self.sim = FormationSim(self._sim_config, n_envs=1, max_segments=segments)
         self.features = Features(cfg, n_envs=1, backend=cfg.backend)
         self.observation_names = self.features.names
+        # names of info["termination_reason"]'s codes: TERMINATION_REASONS, then the custom
+        self.termination_reasons = self.features.termination_reasons
         n = cfg.n_vessels
         self.possible_agents = [f"usv_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -174,7 +178,7 @@ class FormationParallelEnv(ParallelEnv):
         )
         # numpy ints for the termination entries, made once (immutable, so shared):
         # _codes[c] is code c, _by[i + 1] vessel i (-1: none)
-        self._codes = tuple(np.int64(c) for c in range(len(TERMINATION_REASONS)))
+        self._codes = tuple(np.int64(c) for c in range(len(self.termination_reasons)))
         self._by = tuple(np.int64(i) for i in range(-1, n))
         self._no_end = {"termination_reason": self._codes[0], "terminated_by": self._by[0]}
         # terminations / truncations templates, indexed by the flag (copied every step)

@@ -111,6 +111,11 @@ class InfoGatherer:
             self._buf[..., len(INFO_KEYS) :] = 0.0
         return self.results()
 
+    def set_rewards(self, terms: np.ndarray) -> None:
+        """The built-in reward entries from ``terms`` (B, N, T + 1), after a custom
+        termination changed some of them."""
+        self._buf[..., len(INFO_SCALARS) : len(INFO_KEYS)] = terms[..., : len(REWARD_TERMS)]
+
     def set_custom(self, values: np.ndarray) -> None:
         """The custom reward terms' entries of this step: ``values`` (B, N, n_custom)."""
         self._buf[..., len(INFO_KEYS) :] = values

@@ -138,7 +138,7 @@ class StepPipeline:
             if features.has_custom:
                 features.apply_custom(sim, self.last_action, self.energy_rate, self.change)
                 if gather_info:
-                    self.info.set_custom(features.custom.values)
+                    self._set_custom_infos()
             return features.outputs
         if not finite_then_clip(action, 1.0):
             return None
@@ -155,8 +155,16 @@ class StepPipeline:
         if gather_info:
             self.info.gather(sim.state, terms)
             if features.has_custom:
-                self.info.set_custom(features.custom.values)
+                self._set_custom_infos()
         return outputs
+
+    def _set_custom_infos(self) -> None:
+        """The info entries of the custom terms (a custom termination may have changed the
+        built-in reward terms too)."""
+        custom = self.features.custom
+        if custom.terminations:
+            self.info.set_rewards(self.features.outputs[1])
+        self.info.set_custom(custom.values)
 
     def infos(self, after_step: bool = True) -> tuple[np.ndarray, tuple, np.ndarray]:
         """(scalars, keys, vectors) as :meth:`InfoGatherer.gather`: those the last

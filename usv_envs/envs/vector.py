@@ -76,6 +76,7 @@ class FormationVectorEnv(VectorEnv):
         )
         self.features = Features(cfg, n_envs=num_envs, backend=cfg.backend)
         self.observation_names = self.features.names
+        self.termination_reasons = self.features.termination_reasons  # names of the codes
         self.obs_dim = self.features.obs_dim
         b, n = num_envs, cfg.n_vessels
         self.single_agent_observation_space = spaces.Box(
