@@ -75,3 +75,19 @@ def test_bench_compile_times_a_fresh_process():
     assert set(times) == {"import", "reset", "first_step", "total"}
     assert all(value >= 0 for value in times.values())
     assert times["total"] >= times["reset"]
+
+
+def test_bench_soa_layouts_integrate_the_same_plant():
+    from training import bench_soa
+
+    # main() first checks both layouts against usv_envs.dynamics.plant_rk4 (to 1e-9)
+    result = bench_soa.main(["--vessels", "7", "--steps", "3", "--reps", "1", "--envs", "2"])
+    assert set(result) == {
+        "shipped_plant_rk4",
+        "aos_vessel_major",
+        "soa_stage_major",
+        "aos_vessel_major_no_trig",
+        "soa_stage_major_no_trig",
+        "closed_loop_vector",
+    }
+    assert all(value > 0 for value in result.values())
