@@ -21,6 +21,7 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -81,6 +82,16 @@ def bench_vector(num_envs: int, n_vessels: int, n_vessel_steps: int, num_threads
 VECTOR_TARGET = 10_000_000  # vessel-steps/s: the rate the floor rows are compared against
 
 
+def best_time(fn: Callable[[], object], reps: int) -> float:
+    """The shortest of ``reps`` timed calls of ``fn`` [s]."""
+    times = []
+    for _ in range(reps):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
 def bench_floor(reps: int = 7) -> dict[str, float]:
     """Lower bounds on the vector env's cost per vessel and physics step [ns], and the budget
     VECTOR_TARGET leaves.
@@ -97,12 +108,7 @@ def bench_floor(reps: int = 7) -> dict[str, float]:
     from usv_envs.sea import fill_standard_normal
 
     def best(fn) -> float:
-        times = []
-        for _ in range(reps):
-            start = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - start)
-        return min(times)
+        return best_time(fn, reps)
 
     rng = np.random.default_rng(0)
     normals = np.empty(500_000)

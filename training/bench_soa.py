@@ -30,11 +30,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 
 import numpy as np
 from numba import njit
 
+from training.bench import best_time
 from usv_envs.dynamics import _plant_rk4, body_acceleration, kinematics
 from usv_envs.params import VesselParams
 
@@ -106,15 +106,6 @@ def plant_rk4_soa(y, tu, tr, dt, n_steps, p, trig):  # pragma: no cover - compil
                 )
 
 
-def _best(fn, reps: int) -> float:
-    times = []
-    for _ in range(reps):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
-
-
 def _closed_loop_ns(n_envs: int, reps: int) -> float:
     """ns per vessel and physics step of a residual vector env stepping zero actions."""
     import usv_envs
@@ -124,7 +115,7 @@ def _closed_loop_ns(n_envs: int, reps: int) -> float:
     action = np.zeros((n_envs, env.cfg.n_vessels, 2))
     env.step(action)
     steps = 10
-    seconds = _best(lambda: [env.step(action) for _ in range(steps)], reps)
+    seconds = best_time(lambda: [env.step(action) for _ in range(steps)], reps)
     physics_steps = steps * n_envs * env.cfg.n_vessels * env.cfg.steps_per_action
     return 1e9 * seconds / physics_steps
 
@@ -166,7 +157,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     best = dict.fromkeys(runs, math.inf)
     for _ in range(args.reps):
         for key, run in runs.items():
-            best[key] = min(best[key], _best(run, 1))
+            best[key] = min(best[key], best_time(run, 1))
     result = {key: per * seconds for key, seconds in best.items()}
     result["closed_loop_vector"] = _closed_loop_ns(args.envs, args.reps)
     result = {key: round(value, 2) for key, value in result.items()}
