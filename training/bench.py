@@ -107,19 +107,17 @@ def bench_floor(reps: int = 7) -> dict[str, float]:
     from usv_envs.formation_sim import NORMALS_PER_VESSEL_STEP
     from usv_envs.sea import fill_standard_normal
 
-    def best(fn) -> float:
-        return best_time(fn, reps)
-
     rng = np.random.default_rng(0)
     normals = np.empty(500_000)
     fill_standard_normal(rng, normals[:8])  # load the compiled kernel
-    per_normal = best(lambda: fill_standard_normal(rng, normals)) / normals.size
+    per_normal = best_time(lambda: fill_standard_normal(rng, normals), reps) / normals.size
     n_vessels, n_steps = 3072, 50
     eta = np.zeros((n_vessels, 3))
     nu = np.tile([8.0, 0.0, 0.0], (n_vessels, 1))  # [m/s, m/s, rad/s]
     tau = np.tile([3400.0, 500.0], (n_vessels, 1))  # steady thrust, a turn [N, N m]
     plant_rk4(eta, nu, tau, 0.05, 1)
-    per_step = best(lambda: plant_rk4(eta, nu, tau, 0.05, n_steps)) / (n_vessels * n_steps)
+    per_step = best_time(lambda: plant_rk4(eta, nu, tau, 0.05, n_steps), reps)
+    per_step /= n_vessels * n_steps
     physics_steps = EnvConfig(action_mode="residual").steps_per_action
     return {
         "sea_normals": 1e9 * NORMALS_PER_VESSEL_STEP * per_normal,

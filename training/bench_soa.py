@@ -12,14 +12,14 @@ vessel and physics step (best of ``reps``, the variants taking turns) of
   physics step and RK4 stage, a loop over all vessels;
 - ``*_no_trig``: both with the heading's cos and sin left out (those of psi = 0), which is
   the part of a stage the compiler can vectorise: numba calls cos and sin one value at a
-  time (without Intel's SVML library, which numba does not ship).
-
+  time (without Intel's SVML library, which numba does not ship);
 - ``closed_loop_vector``: for scale, a physics step of the closed loop per vessel, in a
   residual ``FormationVectorEnv`` of ``--envs`` envs (default 1024) with
   ``diagnostics=False``: env steps divided by their physics steps.
 
-All but the last use the laws of :mod:`usv_envs.dynamics` with the input held, and ``error_model=
-"numpy"`` (a division by a mass then carries no zero check, which would block SIMD). Each
+All but the last use the laws of :mod:`usv_envs.dynamics` with the input held, compiled
+with ``error_model="numpy"`` (a division by a mass then carries no zero check, which would
+block SIMD). Each
 layout's states equal the shipped kernel's to 1e-9 (checked before timing). The
 closed-loop kernel adds to this plant, per stage, the path geometry, the guidance and
 controller and the sea, which branch per vessel.
