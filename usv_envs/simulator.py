@@ -38,10 +38,12 @@ from usv_envs.sim_state import (
     N_DYN,
     RECORD,
     SimState,
+    state_picker,
     state_views,
     unpack_params,
     work_views,
 )
+from usv_envs.threads import THREAD_CHUNKS, chunk_bounds
 
 # Columns of the kin and record rows (sim_state.KIN_FIELDS, RECORD_FIELDS).
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
@@ -50,209 +52,166 @@ _TAU_U, _TAU_R = RECORD["tau_u"], RECORD["tau_r"]
 _LUMPED, _HAT, _EXT = RECORD["lumped_u"], RECORD["hat_u"], RECORD["ext_u"]  # u, v, r follow
 
 
-def _compiled_body(parallel: bool):
-    """The body of :func:`advance` over envs, compiled threaded (``parallel``: ``prange``
-    spreads the envs over numba's threads) or serially (``prange`` is a plain range).
+# The state arrays the body reads, by name (sim_state.STATE_BLOCKS).
+_body_state = state_picker(
+    "eta", "nu", "mu", "theta", "filt", "sea", "time", "energy", "ctrl", "kin", "record",
+    "segments", "offsets",
+)  # fmt: skip
 
-    One source for both: ``parallel`` is a variable of the closure, and numba's disk cache
-    keys a function by its qualified name, its code and its closure's contents, so the two
-    compilations keep apart in the cache.
 
-    It is one long function on purpose: split into inlined helpers that take the arrays as
-    arguments, the same arithmetic ran 12 % slower at 1024 envs (each binding of an array
-    argument adds reference-count checks that the compiler cannot remove here).
+@njit(cache=True)
+def _advance_range(
+    n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, nseg, active, buf, work,
+    n_vessels, max_segments, lo, hi,
+):  # pragma: no cover - compiled  # fmt: skip
+    """:func:`advance` for envs lo .. hi - 1, with the arguments of :func:`advance`'s kernel
+    call: the packed parameters, and the state and scratch buffers whole (numba types and
+    unboxes every array argument, about 60 ns apiece; the views are cut here).
+
+    The arrays are borrowed (usv_envs.numba_ext) here, in the function that binds them: the
+    inlined laws bind them thousands of times per call, and an atomic reference count per
+    binding took a third of the time; numba folds the counts of an array whose meminfo it
+    knows is null, but not of one borrowed by a caller. It is one long function on purpose:
+    split into inlined helpers that take the arrays as arguments, the same arithmetic ran
+    12 % slower at 1024 envs.
     """
-
-    def body(
-        n_steps,
-        dt,
-        plant,
-        model,
-        g,
-        sea_p,
-        use_reference,
-        tau_offset,
-        noise,
-        noise_pos,
-        nseg,
-        active,
-        st_eta,
-        st_nu,
-        st_mu,
-        st_theta,
-        st_filt,
-        st_sea,
-        st_time,
-        st_energy,
-        ctrl,
-        kin,
-        record,
-        seg,
-        offsets,
-        work_y,
-        work_k,
-        work_te,
-    ):  # pragma: no cover - compiled
-        _ = parallel  # read here, so that it is part of the closure (see above)
-        n_envs, n = st_eta.shape[0], st_eta.shape[1]
-        frame = g.offset_frame
-        # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
-        views = (st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin)
-        for b in prange(n_envs):  # envs are independent: a parallel loop when compiled so
-            if not active[b]:
-                continue
-            seg_b = seg[b]  # one view per env and call
-            y0 = work_y[b, 0]  # RK4 start state (N_DYN)
-            yt = work_y[b, 1]  # stage state
-            k = work_k[b]  # (4, N_DYN) stage derivatives
-            te = work_te[b]  # (3, 3) sea forces at t, t + dt/2, t + dt [N, N, N m]
-            for r in range(3):
-                for j in range(3):
-                    te[r, j] = 0.0
-            if use_reference:
-                # The residual of this call is known: re-evaluate with it (u_dot prediction).
-                # use_reference is True here, but a run-time value: with literal flags the
-                # inlined evaluations compiled into a step 8 % slower at 1024 envs.
-                evaluate_env(b, model, g, views, tau_offset, use_reference)
-            for step in range(n_steps):
-                last = step == n_steps - 1
-                for i in range(n):
-                    ox, oy = offsets[b, i, 0], offsets[b, i, 1]
-                    tau_u = tau_offset[b, i, 0]
-                    tau_r = tau_offset[b, i, 1]
-                    if use_reference:
-                        tau_u += ctrl[b, i, 0]
-                        tau_r += ctrl[b, i, 1]
-                    tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
-                    tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
-                    st_energy[b, i] += dt * (
-                        (tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2
+    plant, model, g, sea_p = unpack_params(params)
+    n_envs = nseg.shape[0]
+    state = state_views(borrowed(buf), n_envs, n_vessels, max_segments)
+    (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
+     seg, offsets) = _body_state(state)  # fmt: skip
+    work_y, work_k, work_te = work_views(borrowed(work), n_envs)
+    tau_offset, noise, noise_pos = borrowed(tau_offset), borrowed(noise), borrowed(noise_pos)
+    nseg, active = borrowed(nseg), borrowed(active)
+    n = st_eta.shape[1]
+    frame = g.offset_frame
+    # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
+    views = (st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin)
+    for b in range(lo, hi):
+        if not active[b]:
+            continue
+        seg_b = seg[b]  # one view per env and call
+        y0 = work_y[b, 0]  # RK4 start state (N_DYN)
+        yt = work_y[b, 1]  # stage state
+        k = work_k[b]  # (4, N_DYN) stage derivatives
+        te = work_te[b]  # (3, 3) sea forces at t, t + dt/2, t + dt [N, N, N m]
+        for r in range(3):
+            for j in range(3):
+                te[r, j] = 0.0
+        if use_reference:
+            # The residual of this call is known: re-evaluate with it (u_dot prediction).
+            # use_reference is True here, but a run-time value: with literal flags the
+            # inlined evaluations compiled into a step 8 % slower at 1024 envs.
+            evaluate_env(b, model, g, views, tau_offset, use_reference)
+        for step in range(n_steps):
+            last = step == n_steps - 1
+            for i in range(n):
+                ox, oy = offsets[b, i, 0], offsets[b, i, 1]
+                tau_u = tau_offset[b, i, 0]
+                tau_r = tau_offset[b, i, 1]
+                if use_reference:
+                    tau_u += ctrl[b, i, 0]
+                    tau_r += ctrl[b, i, 1]
+                tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
+                tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
+                st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
+                # Sea at t, t + dt/2, t + dt.
+                sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
+                y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
+                y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
+                y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
+                y0[9] = st_theta[b, i]
+                # Classical RK4; stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2,
+                # 1) and sees the sea sample at t, t + dt/2, t + dt/2, t + dt. Stage 0 is
+                # at the current state, whose geometry the last controller evaluation left
+                # in kin.
+                for stage in range(4):
+                    if stage == 0:
+                        for j in range(N_DYN):
+                            yt[j] = y0[j]
+                        cp, sp = kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
+                        x_d, y_d = kin[b, i, _X_D], kin[b, i, _Y_D]
+                        cd, sd = kin[b, i, _COS_CHI_D], kin[b, i, _SIN_CHI_D]
+                        sf = kin[b, i, _SPEED_FACTOR]
+                    else:
+                        c = 0.5 * dt if stage < 3 else dt
+                        for j in range(N_DYN):
+                            yt[j] = y0[j] + c * k[stage - 1, j]
+                        cp, sp = rotated(
+                            kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], c * k[stage - 1, 2], yt[2]
+                        )
+                        x_d, y_d, cd, sd, sf = offset_path_tangent(
+                            seg_b, nseg[b], yt[9], ox, oy, frame
+                        )
+                    row = (stage + 1) // 2
+                    derivative(
+                        plant,
+                        model,
+                        g,
+                        yt,
+                        cp,
+                        sp,
+                        x_d,
+                        y_d,
+                        cd,
+                        sd,
+                        sf,
+                        tau_u,
+                        tau_r,
+                        te[row, 0],
+                        te[row, 1],
+                        te[row, 2],
+                        k,
+                        stage,
                     )
-                    # Sea at t, t + dt/2, t + dt.
-                    sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
-                    y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
-                    y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
-                    y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
-                    y0[9] = st_theta[b, i]
-                    # Classical RK4; stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2,
-                    # 1) and sees the sea sample at t, t + dt/2, t + dt/2, t + dt. Stage 0 is
-                    # at the current state, whose geometry the last controller evaluation left
-                    # in kin.
-                    for stage in range(4):
-                        if stage == 0:
-                            for j in range(N_DYN):
-                                yt[j] = y0[j]
-                            cp, sp = kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
-                            x_d, y_d = kin[b, i, _X_D], kin[b, i, _Y_D]
-                            cd, sd = kin[b, i, _COS_CHI_D], kin[b, i, _SIN_CHI_D]
-                            sf = kin[b, i, _SPEED_FACTOR]
-                        else:
-                            c = 0.5 * dt if stage < 3 else dt
-                            for j in range(N_DYN):
-                                yt[j] = y0[j] + c * k[stage - 1, j]
-                            cp, sp = rotated(
-                                kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], c * k[stage - 1, 2], yt[2]
-                            )
-                            x_d, y_d, cd, sd, sf = offset_path_tangent(
-                                seg_b, nseg[b], yt[9], ox, oy, frame
-                            )
-                        row = (stage + 1) // 2
-                        derivative(
-                            plant,
-                            model,
-                            g,
-                            yt,
-                            cp,
-                            sp,
-                            x_d,
-                            y_d,
-                            cd,
-                            sd,
-                            sf,
-                            tau_u,
-                            tau_r,
-                            te[row, 0],
-                            te[row, 1],
-                            te[row, 2],
-                            k,
-                            stage,
-                        )
-                    if last:  # records of the call's last physics step, at its start
-                        record[b, i, _TAU_U] = tau_u
-                        record[b, i, _TAU_R] = tau_r
-                        l0, l1, l2 = lumped_disturbance(
-                            model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
-                        )
-                        record[b, i, _LUMPED], record[b, i, _LUMPED + 1] = l0, l1
-                        record[b, i, _LUMPED + 2] = l2
-                        e0, e1, e2 = observer_estimate(
-                            model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5]
-                        )
-                        record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = (
-                            e0,
-                            e1,
-                            e2,
-                        )
-                        for j in range(3):
-                            record[b, i, _EXT + j] = te[0, j]
-                    for j in range(N_DYN):
-                        y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
-                    st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
-                    st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2] = y0[3], y0[4], y0[5]
-                    st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2] = y0[6], y0[7], y0[8]
-                    st_theta[b, i] = y0[9]
-                    # The controller's own filter states use the derivative held over the step.
-                    st_filt[b, i, 0] += dt * ctrl[b, i, 2]
-                    st_filt[b, i, 1] += dt * ctrl[b, i, 3]
-                st_time[b] += dt
-                evaluate_env(b, model, g, views, tau_offset, use_reference)
-            formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
-            if sea_p.enabled:
-                noise_pos[b] += n_steps
-
-    return njit(cache=True, parallel=parallel)(body)
+                if last:  # records of the call's last physics step, at its start
+                    record[b, i, _TAU_U] = tau_u
+                    record[b, i, _TAU_R] = tau_r
+                    l0, l1, l2 = lumped_disturbance(
+                        model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
+                    )
+                    record[b, i, _LUMPED], record[b, i, _LUMPED + 1] = l0, l1
+                    record[b, i, _LUMPED + 2] = l2
+                    e0, e1, e2 = observer_estimate(
+                        model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5]
+                    )
+                    record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = (
+                        e0,
+                        e1,
+                        e2,
+                    )
+                    for j in range(3):
+                        record[b, i, _EXT + j] = te[0, j]
+                for j in range(N_DYN):
+                    y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
+                st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
+                st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2] = y0[3], y0[4], y0[5]
+                st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2] = y0[6], y0[7], y0[8]
+                st_theta[b, i] = y0[9]
+                # The controller's own filter states use the derivative held over the step.
+                st_filt[b, i, 0] += dt * ctrl[b, i, 2]
+                st_filt[b, i, 1] += dt * ctrl[b, i, 3]
+            st_time[b] += dt
+            evaluate_env(b, model, g, views, tau_offset, use_reference)
+        formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
+        if sea_p.enabled:
+            noise_pos[b] += n_steps
 
 
-_advance_serial_body = _compiled_body(False)
-_advance_parallel_body = _compiled_body(True)
+@njit(cache=True, parallel=True)
+def _advance_parallel(n_envs, *args):  # pragma: no cover - compiled
+    """:func:`_advance_range` of every env on numba's threads, over chunks of envs
+    (usv_envs.threads); ``args`` are its arguments before lo and hi.
 
-
-# The entry points take the packed parameter array (cheap to dispatch) and unpack it before
-# the body; unpacking inside a parallel body trips numba's parfor lowering (tuples of arrays).
-# Likewise they take the state and scratch buffers whole (numba types and unboxes every array
-# argument, about 60 ns apiece) and cut the views here. The views are borrowed
-# (usv_envs.numba_ext): the inlined laws bind them thousands of times per call, and an atomic
-# reference count per binding took a third of the time. Borrowing happens here and not in
-# the body: inside a parallel body, numba's parfor pass drops writes to borrowed arrays
-# that are not read again (noise_pos is one).
-def _compiled_entry(parallel: bool):
-    """The kernel of :func:`advance` that calls the threaded (``parallel``) or the serial
-    body; the branch on the closure's constant is pruned before typing, so each compiles
-    only its own body."""
-
-    def entry(
-        n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, nseg, active, buf,
-        work, n_vessels, max_segments,
-    ):  # pragma: no cover - compiled  # fmt: skip
-        plant, model, g, sea_p = unpack_params(params)
-        n_envs = nseg.shape[0]
-        state = state_views(borrowed(buf), n_envs, n_vessels, max_segments)
-        scratch = work_views(borrowed(work), n_envs)
-        head = (
-            n_steps, dt, plant, model, g, sea_p, use_reference, borrowed(tau_offset),
-            borrowed(noise), borrowed(noise_pos), borrowed(nseg), borrowed(active),
-        )  # fmt: skip
-        args = head + state + scratch  # numba adds tuples; (*a, *b) would build a list
-        if parallel:
-            _advance_parallel_body(*args)
-        else:
-            _advance_serial_body(*args)
-
-    return njit(cache=True)(entry)
-
-
-_advance = _compiled_entry(False)
-_advance_parallel = _compiled_entry(True)
+    Each chunk is a serial call: the threaded kernel reuses the serial compilation, where a
+    parallel compilation of the body itself took five times as long (the parfor passes
+    analyse every inlined law); and no array is written inside the parallel loop itself
+    (numba's parfor pass dropped writes to borrowed arrays there).
+    """
+    n_chunks = min(n_envs, THREAD_CHUNKS)
+    for c in prange(n_chunks):
+        lo, hi = chunk_bounds(c, n_envs, n_chunks)
+        _advance_range(*args, lo, hi)
 
 
 def initialise(
@@ -319,19 +278,12 @@ def advance(
         work: scratch buffer of :func:`work_arrays` for B envs (no allocation per call).
         parallel: step envs on numba's threads (``numba.set_num_threads`` sets how many).
     """
-    kernel = _advance_parallel if parallel else _advance
-    kernel(
-        n_steps,
-        dt,
-        params,
-        use_reference,
-        tau_offset,
-        noise,
-        noise_pos,
-        state.n_segments,
-        active,
-        state.buf,
-        work,
-        state.eta.shape[1],
-        state.max_segments,
-    )
+    args = (
+        n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, state.n_segments,
+        active, state.buf, work, state.eta.shape[1], state.max_segments,
+    )  # fmt: skip
+    n_envs = state.eta.shape[0]
+    if parallel:
+        _advance_parallel(n_envs, *args)
+    else:
+        _advance_range(*args, 0, n_envs)

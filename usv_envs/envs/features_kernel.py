@@ -26,6 +26,7 @@ from usv_envs.envs.term_kernels import (
 from usv_envs.envs.terms import OBSERVATIONS, OPTIONS, REWARDS, TERMINATIONS
 from usv_envs.layout import generated_function
 from usv_envs.numba_ext import borrowed
+from usv_envs.threads import THREAD_CHUNKS, chunk_bounds
 
 _S_OBS_LIMIT = SCALE_INDEX["obs_limit"]
 # The compiled flags of the optional observation rows, in the writer's signature order.
@@ -200,25 +201,14 @@ def compute_features_all(state, actions, constants, outputs):  # pragma: no cove
     compute_features(state, actions, constants, outputs, 0, state[0].shape[0])
 
 
-# Envs in contiguous chunks, which numba deals out to its threads: enough chunks to balance
-# dozens of threads, few enough that slicing them costs nothing next to their work.
-_THREAD_CHUNKS = 64
-
-
 @njit(cache=True, parallel=True)
 def compute_features_parallel(state, actions, constants, outputs):  # pragma: no cover
-    """:func:`compute_features` of every env on numba's threads, over chunks of envs: the
-    same numbers, for the threaded vector env (where the serial features took a seventh of a
-    step).
-
-    Each chunk is a serial call for the chunk's envs: the body stays one compiled function
-    (a parallel compilation of it took 35 s more on a cold cache), and arrays borrowed inside
-    a parallel loop are avoided (numba's parfor pass dropped writes to them; see
-    usv_envs/simulator.py).
-    """
+    """:func:`compute_features` of every env on numba's threads, over chunks of envs
+    (usv_envs.threads): the same numbers, for the threaded vector env (where the serial
+    features took a seventh of a step). A parallel compilation of the body itself took 35 s
+    more on a cold cache."""
     n_envs = state[0].shape[0]
-    n_chunks = min(n_envs, _THREAD_CHUNKS)
+    n_chunks = min(n_envs, THREAD_CHUNKS)
     for c in prange(n_chunks):
-        lo = c * n_envs // n_chunks
-        hi = (c + 1) * n_envs // n_chunks
+        lo, hi = chunk_bounds(c, n_envs, n_chunks)
         compute_features(state, actions, constants, outputs, lo, hi)

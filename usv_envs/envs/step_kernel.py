@@ -26,7 +26,7 @@ from usv_envs.envs.info import gather_info
 from usv_envs.layout import Block, size_function, views_function
 from usv_envs.numba_ext import borrowed_block
 from usv_envs.sim_state import state_picker, state_views
-from usv_envs.simulator import _advance
+from usv_envs.simulator import _advance_range
 
 # Scalars at the head of the packed constants, in this order; the arrays follow.
 CONSTANT_SCALARS = (
@@ -163,7 +163,7 @@ def env_step(
     info_out,
     info_vec,
 ):  # pragma: no cover - compiled
-    """The env step of ``record_actions``, ``simulator._advance``, ``energy_rate_since``,
+    """The env step of ``record_actions``, ``simulator._advance_range``, ``energy_rate_since``,
     ``compute_features`` and, when ``info_terms`` >= 0, ``gather_info`` (with that many
     reward terms), in that order, with their arguments (see each): ``constants`` from
     :func:`pack_step_constants`, ``action_buf`` cut by :func:`action_views`, ``buf`` the state
@@ -182,7 +182,7 @@ def env_step(
     n_envs = nseg.shape[0]
     last_action, tau, change, energy_prev, energy_rate = action_views(action_buf, n_envs, n_vessels)
     record_actions(action, action_scale, last_action, tau, change)
-    _advance(
+    _advance_range(
         n_steps,
         dt,
         params,
@@ -196,6 +196,8 @@ def env_step(
         work,
         n_vessels,
         max_segments,
+        0,
+        n_envs,
     )
     st = state_views(buf, n_envs, n_vessels, max_segments)
     eta, nu, mu, theta, time, energy, ctrl, record, seg, offsets = _feature_state(st)

@@ -1,0 +1,19 @@
+"""How the threaded kernels deal envs out to numba's threads.
+
+A threaded kernel loops in parallel over contiguous chunks of envs and runs the serial
+kernel on each chunk: the same numbers as the serial kernel, from the same compilation.
+"""
+
+from __future__ import annotations
+
+from numba.extending import register_jitable
+
+# Enough chunks to balance dozens of threads, few enough that a chunk's call costs nothing
+# next to its work.
+THREAD_CHUNKS = 64
+
+
+@register_jitable(inline="always")
+def chunk_bounds(c: int, n_envs: int, n_chunks: int) -> tuple[int, int]:
+    """Envs lo .. hi - 1 of chunk c of n_chunks (sizes differ by at most one)."""
+    return c * n_envs // n_chunks, (c + 1) * n_envs // n_chunks
