@@ -211,6 +211,33 @@ def test_signals_are_held_while_a_run_saves():
     assert arrived == [signal.SIGINT, signal.SIGTERM]
 
 
+def test_a_signal_whose_interrupt_python_drops_still_stops_training():
+    """A KeyboardInterrupt raised inside a finaliser is printed and dropped by Python (numba
+    runs finalisers all through a compilation); the stop request still ends learning."""
+    from stable_baselines3 import PPO
+
+    from training.callbacks import StopOnRequest
+    from training.run_files import interruptible
+    from training.vec_bridge import SharedPolicyVecEnv
+
+    class SignalledInFinaliser:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # the handler runs here, between these bytecodes
+                pass
+
+    env = SharedPolicyVecEnv(1, seed=0, scenario="random", max_cycles=40)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=48, n_epochs=1, seed=0)
+    with interruptible() as stop:
+        SignalledInFinaliser()  # dropped at once: its finaliser runs now
+        assert stop.requested
+        os.kill(os.getpid(), signal.SIGTERM)  # a later signal only keeps the request
+        time.sleep(0.05)
+        model.learn(total_timesteps=10_000, callback=[StopOnRequest(stop)])
+    assert model.num_timesteps <= env.num_envs  # stopped at its first step
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers back
+
+
 def test_a_diverging_update_stops_training_with_the_last_finite_policy():
     import torch
     from stable_baselines3 import PPO

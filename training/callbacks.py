@@ -7,7 +7,7 @@ from pathlib import Path as FsPath
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from training.run_files import saving, write_atomically
+from training.run_files import StopRequest, saving, write_atomically
 
 
 def save_model(model, path: FsPath) -> None:
@@ -56,6 +56,18 @@ class SaveBest(BaseCallback):
         with saving():
             save_model(self.model, self.path)
         return True
+
+
+class StopOnRequest(BaseCallback):
+    """Ends learning at the next env step once a stop is requested (SIGINT or SIGTERM inside
+    ``training.run_files.interruptible``), even where the KeyboardInterrupt was lost."""
+
+    def __init__(self, request: StopRequest) -> None:
+        super().__init__()
+        self.request = request
+
+    def _on_step(self) -> bool:
+        return not self.request.requested
 
 
 class FiniteGuard(BaseCallback):

@@ -24,10 +24,10 @@ from typing import Any
 
 from training.configs_io import ConfigFileError, save_yaml
 from training.run_files import (
+    interruptible,
     prepare_new_run_dir,
     saving,
     signals_held,
-    sigterm_as_interrupt,
     write_text_atomically,
 )
 
@@ -121,8 +121,8 @@ def _loop(algo, out: FsPath, args: argparse.Namespace) -> None:
     start = time.perf_counter()
     interrupted = False
     try:
-        with sigterm_as_interrupt():
-            while done < args.total_timesteps:
+        with interruptible() as stop:
+            while done < args.total_timesteps and not stop.requested:
                 result = algo.train()
                 iteration += 1
                 runners = result["env_runners"]
@@ -140,6 +140,7 @@ def _loop(algo, out: FsPath, args: argparse.Namespace) -> None:
                     next_checkpoint += args.checkpoint_freq
     except KeyboardInterrupt:
         interrupted = True
+    interrupted = interrupted or stop.requested
     with signals_held():  # another Ctrl-C waits for the saves
         _save(algo, out / "checkpoint", out)
     what = "interrupted; saved" if interrupted else "saved"

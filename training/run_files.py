@@ -69,22 +69,43 @@ def saving() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
+class StopRequest:
+    """Set by :func:`interruptible` when SIGINT or SIGTERM arrives; a training loop checks
+    it between steps."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+
 @contextlib.contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
-    """Inside the block SIGTERM stops the run as Ctrl-C does (it then saves and exits)."""
+def interruptible() -> Iterator[StopRequest]:
+    """Inside the block SIGINT and SIGTERM stop the run as Ctrl-C does: the first raises
+    KeyboardInterrupt (the caller then saves and exits) and sets the request yielded.
+
+    The request is what a training loop checks between steps: Python drops a
+    KeyboardInterrupt raised inside an object's finaliser ("Exception ignored in ..."), and
+    while numba compiles, finalisers run all the time. Later signals only set the request,
+    so that none cuts the first one's unwinding short (the saves hold them:
+    :func:`signals_held`)."""
+    request = StopRequest()
     if not _in_main_thread():
-        yield
+        yield request
         return
-    previous = signal.getsignal(signal.SIGTERM)
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def interrupt(signum, frame):
-        raise KeyboardInterrupt
+        first = not request.requested
+        request.requested = True
+        if first:
+            raise KeyboardInterrupt
 
-    signal.signal(signal.SIGTERM, interrupt)
+    for sig in previous:
+        signal.signal(sig, interrupt)
     try:
-        yield
+        yield request
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _in_main_thread() -> bool:

@@ -31,9 +31,9 @@ from training.configs_io import (
     save_yaml,
 )
 from training.run_files import (
+    interruptible,
     prepare_new_run_dir,
     signals_held,
-    sigterm_as_interrupt,
     write_text_atomically,
 )
 
@@ -216,6 +216,7 @@ def train(args: argparse.Namespace) -> FsPath:
         AtomicCheckpoints,
         FiniteGuard,
         SaveBest,
+        StopOnRequest,
         learn_guarded,
         save_run_state,
     )
@@ -255,18 +256,19 @@ def train(args: argparse.Namespace) -> FsPath:
     start = time.perf_counter()
     interrupted = False
     try:
-        with sigterm_as_interrupt():
+        with interruptible() as stop:
             learn_guarded(
                 model,
                 guard,
                 total_timesteps=args.total_timesteps,
-                callback=callbacks,
+                callback=[*callbacks, StopOnRequest(stop)],
                 reset_num_timesteps=args.resume is None,
                 progress_bar=not args.no_progress and _has_progress_bar(),
                 tb_log_name=f"{algo}_{run_cfg['action_mode']}",
             )
     except KeyboardInterrupt:
         interrupted = True
+    interrupted = interrupted or stop.requested
     wall = time.perf_counter() - start
     with signals_held() as late:  # another Ctrl-C (or SIGTERM) waits for the saves
         save_run_state(model, out)
