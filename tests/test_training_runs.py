@@ -228,6 +228,7 @@ def test_a_signal_whose_interrupt_python_drops_still_stops_training():
 
     env = SharedPolicyVecEnv(1, seed=0, scenario="random", max_cycles=40)
     model = PPO("MlpPolicy", env, n_steps=32, batch_size=48, n_epochs=1, seed=0)
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     with interruptible() as stop:
         SignalledInFinaliser()  # dropped at once: its finaliser runs now
         assert stop.requested
@@ -235,7 +236,7 @@ def test_a_signal_whose_interrupt_python_drops_still_stops_training():
         time.sleep(0.05)
         model.learn(total_timesteps=10_000, callback=[StopOnRequest(stop)])
     assert model.num_timesteps <= env.num_envs  # stopped at its first step
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers back
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
 def test_a_diverging_update_stops_training_with_the_last_finite_policy():

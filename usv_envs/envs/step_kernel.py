@@ -27,6 +27,7 @@ from usv_envs.layout import Block, size_function, views_function
 from usv_envs.numba_ext import borrowed_block
 from usv_envs.sim_state import state_picker, state_views
 from usv_envs.simulator import _advance_range
+from usv_envs.threads import chunk_bounds
 
 # Scalars at the head of the packed constants, in this order; the arrays follow.
 CONSTANT_SCALARS = (
@@ -182,6 +183,9 @@ def env_step(
     n_envs = nseg.shape[0]
     last_action, tau, change, energy_prev, energy_rate = action_views(action_buf, n_envs, n_vessels)
     record_actions(action, action_scale, last_action, tau, change)
+    # All envs as one chunk: int64 bounds, as a call from Python passes them (a literal 0
+    # would compile a second specialisation of the physics kernel).
+    lo, hi = chunk_bounds(0, n_envs, 1)
     _advance_range(
         n_steps,
         dt,
@@ -196,8 +200,8 @@ def env_step(
         work,
         n_vessels,
         max_segments,
-        0,
-        n_envs,
+        lo,
+        hi,
     )
     st = state_views(buf, n_envs, n_vessels, max_segments)
     eta, nu, mu, theta, time, energy, ctrl, record, seg, offsets = _feature_state(st)
