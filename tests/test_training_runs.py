@@ -283,14 +283,14 @@ def test_an_interrupted_run_leaves_a_resumable_directory(tmp_path, signals):
         stderr=subprocess.PIPE,
         text=True,
     )
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300  # a cold numba cache compiles the env first
     while not (out / "tb").exists() and time.monotonic() < deadline:  # learning has begun
         time.sleep(0.2)
     time.sleep(1.0)
     for sig in signals:
         proc.send_signal(sig)
         time.sleep(0.005)
-    proc.communicate(timeout=120)
+    proc.communicate(timeout=300)
     from stable_baselines3 import PPO
 
     PPO.load(out / "model.zip", device="cpu")  # complete, not truncated
