@@ -25,7 +25,7 @@ point P_d(theta_0) + L_i, and the coordination gain k_s
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from usv_envs.closed_loop import derivative, evaluate_env, formation_errors, rotated, sea_samples
 from usv_envs.control import C, filter_start_field
@@ -43,7 +43,7 @@ from usv_envs.sim_state import (
     unpack_params,
     work_views,
 )
-from usv_envs.threads import THREAD_CHUNKS, chunk_bounds
+from usv_envs.threads import chunk_bounds
 
 # Columns of the kin and record rows (sim_state.KIN_FIELDS, RECORD_FIELDS).
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
@@ -200,15 +200,17 @@ def _advance_range(
 
 @njit(cache=True, parallel=True)
 def _advance_parallel(n_envs, *args):  # pragma: no cover - compiled
-    """:func:`_advance_range` of every env on numba's threads, over chunks of envs
+    """:func:`_advance_range` of every env on numba's threads, one chunk of envs per thread
     (usv_envs.threads); ``args`` are its arguments before lo and hi.
 
     Each chunk is a serial call: the threaded kernel reuses the serial compilation, where a
-    parallel compilation of the body itself took five times as long (the parfor passes
-    analyse every inlined law); and no array is written inside the parallel loop itself
-    (numba's parfor pass dropped writes to borrowed arrays there).
+    parallel compilation of the body itself took twice as long for the vector env (the
+    parfor passes analyse every inlined law); and no array is written inside the parallel
+    loop itself (numba's parfor pass dropped writes to borrowed arrays there). One chunk per
+    thread, not THREAD_CHUNKS: each call unpacks the parameters and cuts the views, and 64
+    chunks ran 7 % slower at 1024 envs on 2 threads.
     """
-    n_chunks = min(n_envs, THREAD_CHUNKS)
+    n_chunks = min(n_envs, get_num_threads())
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(c, n_envs, n_chunks)
         _advance_range(*args, lo, hi)
