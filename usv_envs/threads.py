@@ -8,8 +8,10 @@ from __future__ import annotations
 
 from numba.extending import register_jitable
 
-# Enough chunks to balance dozens of threads, few enough that a chunk's call costs nothing
-# next to its work.
+# The threaded features' chunks: enough to balance dozens of threads, few enough that a
+# chunk's call costs nothing next to its work. The physics kernel takes one chunk per thread
+# instead (simulator._advance_parallel): each of its calls unpacks the parameters and cuts
+# the views.
 THREAD_CHUNKS = 64
 
 
