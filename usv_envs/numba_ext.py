@@ -41,7 +41,7 @@ from numba.extending import register_jitable
 def _internals_available() -> bool:
     try:
         from numba.core import cgutils, types  # noqa: F401
-        from numba.extending import intrinsic, overload  # noqa: F401
+        from numba.extending import intrinsic, lower_builtin, type_callable  # noqa: F401
         from numba.np.arrayobj import populate_array  # noqa: F401
 
         types.NumPyRandomGeneratorType, types.NumPyRandomBitGeneratorType  # noqa: B018
@@ -128,7 +128,7 @@ def _compiled_draw_normals(rng, out, start, stop):  # pragma: no cover - compile
 
 if FAST:
     from numba.core import cgutils, types
-    from numba.extending import intrinsic, overload
+    from numba.extending import intrinsic, lower_builtin, type_callable
     from numba.np.arrayobj import populate_array
 
     @intrinsic
@@ -148,48 +148,47 @@ if FAST:
 
         return sig, codegen
 
-    @intrinsic
-    def _borrowed_block(typingctx, buf, offset, shape):  # pragma: no cover - compiled
-        if not (isinstance(buf, types.Array) and buf.ndim == 1 and buf.layout == "C"):
-            return None
-        if not isinstance(shape, types.UniTuple) or not isinstance(shape.dtype, types.Integer):
-            return None
-        ndim = len(shape)
-        result = types.Array(buf.dtype, ndim, "C")
-        sig = result(buf, offset, shape)
+    @type_callable(borrowed_block)
+    def _type_borrowed_block(context):  # pragma: no cover - compiled
+        # Typed and lowered as a builtin: an inlined overload ran numba's front end on its
+        # implementation at every call site (75 in the kernels of one env step).
+        def typer(buf, offset, shape):
+            if not (isinstance(buf, types.Array) and buf.ndim == 1 and buf.layout == "C"):
+                return None
+            if not isinstance(shape, types.UniTuple) or not isinstance(shape.dtype, types.Integer):
+                return None
+            if not isinstance(offset, types.Integer):
+                return None
+            return types.Array(buf.dtype, len(shape), "C")
 
-        def codegen(context, builder, signature, args):
-            buf_ty, offset_ty, shape_ty = signature.args
-            src = context.make_array(buf_ty)(context, builder, value=args[0])
-            intp = types.intp
-            start = context.cast(builder, args[1], offset_ty, intp)
-            dims = [
-                context.cast(builder, d, shape_ty.dtype, intp)
-                for d in cgutils.unpack_tuple(builder, args[2], ndim)
-            ]
-            itemsize = context.get_abi_sizeof(context.get_data_type(buf_ty.dtype))
-            strides = [context.get_constant(intp, itemsize)]
-            for d in reversed(dims[1:]):
-                strides.insert(0, builder.mul(strides[0], d))
-            dst = context.make_array(result)(context, builder)
-            populate_array(
-                dst,
-                data=cgutils.gep_inbounds(builder, src.data, start),
-                shape=dims,
-                strides=strides,
-                itemsize=context.get_constant(intp, itemsize),
-                meminfo=None,
-            )
-            return dst._getvalue()
+        return typer
 
-        return sig, codegen
-
-    @overload(borrowed_block, inline="always")
-    def _borrowed_block_overload(buf, offset, shape):  # pragma: no cover - compiled
-        def impl(buf, offset, shape):
-            return _borrowed_block(buf, offset, shape)
-
-        return impl
+    @lower_builtin(borrowed_block, types.Array, types.Integer, types.UniTuple)
+    def _lower_borrowed_block(context, builder, signature, args):  # pragma: no cover
+        buf_ty, offset_ty, shape_ty = signature.args
+        result = signature.return_type
+        ndim = result.ndim
+        src = context.make_array(buf_ty)(context, builder, value=args[0])
+        intp = types.intp
+        start = context.cast(builder, args[1], offset_ty, intp)
+        dims = [
+            context.cast(builder, d, shape_ty.dtype, intp)
+            for d in cgutils.unpack_tuple(builder, args[2], ndim)
+        ]
+        itemsize = context.get_abi_sizeof(context.get_data_type(buf_ty.dtype))
+        strides = [context.get_constant(intp, itemsize)]
+        for d in reversed(dims[1:]):
+            strides.insert(0, builder.mul(strides[0], d))
+        dst = context.make_array(result)(context, builder)
+        populate_array(
+            dst,
+            data=cgutils.gep_inbounds(builder, src.data, start),
+            shape=dims,
+            strides=strides,
+            itemsize=context.get_constant(intp, itemsize),
+            meminfo=None,
+        )
+        return dst._getvalue()
 
     @intrinsic
     def _compiled_generator_at(typingctx, row):  # pragma: no cover - compiled
