@@ -152,7 +152,10 @@ class Features:
         if sim.parallel:
             features_kernel.compute_features_parallel(state, actions, self.constants, self.outputs)
         else:
-            features_kernel.compute_features_all(state, actions, self.constants, self.outputs)
+            n_envs = st.eta.shape[0]
+            features_kernel.compute_features(
+                state, actions, self.constants, self.outputs, 0, n_envs
+            )
         if self.has_custom:
             self.apply_custom(sim, last_action, energy_rate, action_change)
         return self._obs.copy(), self._terms, self._reason > 0, self._reason, self._vessel

@@ -160,7 +160,9 @@ _TABLE_KEY = tuple(
 def _compiled_features(table_key: tuple):
     def compute_features(state, actions, constants, outputs, lo, hi):  # pragma: no cover
         """Features of envs lo .. hi - 1 of the batch, into ``outputs`` = (obs (B, N, D)
-        float32, terms (B, N, T + 1) (last column: total), reason (B,), vessel (B,)).
+        float32, terms (B, N, T + 1) (last column: total), reason (B,), vessel (B,)). The
+        bounds are int64 from Python and from the fused step alike: one compilation serves
+        both (a literal bound would compile another).
 
         state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets) (``SimState`` fields);
         actions = (last_action, energy_rate, action_change) (B, N, ...); constants =
@@ -192,13 +194,6 @@ def _compiled_features(table_key: tuple):
 
 
 compute_features = _compiled_features(_TABLE_KEY)
-
-
-@njit(cache=True)
-def compute_features_all(state, actions, constants, outputs):  # pragma: no cover - compiled
-    """:func:`compute_features` of every env. Called from Python, so that its call of the
-    kernel (lo = 0, a literal) types as the fused step's does: one compilation serves both."""
-    compute_features(state, actions, constants, outputs, 0, state[0].shape[0])
 
 
 @njit(cache=True, parallel=True)

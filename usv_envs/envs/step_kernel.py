@@ -184,7 +184,7 @@ def env_step(
     last_action, tau, change, energy_prev, energy_rate = action_views(action_buf, n_envs, n_vessels)
     record_actions(action, action_scale, last_action, tau, change)
     # All envs as one chunk: int64 bounds, as a call from Python passes them (a literal 0
-    # would compile a second specialisation of the physics kernel).
+    # would compile a second specialisation of the physics and features kernels).
     lo, hi = chunk_bounds(0, n_envs, 1)
     _advance_range(
         n_steps,
@@ -208,7 +208,7 @@ def env_step(
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
     state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets)
     outputs = (obs, terms, reason, vessel)
-    compute_features(state, (last_action, energy_rate, change), features, outputs, 0, n_envs)
+    compute_features(state, (last_action, energy_rate, change), features, outputs, lo, hi)
     if info_terms >= 0:
         gather_info(time, ctrl, nu, energy, record, terms, info_terms, info_out, info_vec)
     return STEP_DONE
