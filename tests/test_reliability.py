@@ -100,26 +100,31 @@ def test_random_starts_project_onto_the_start_of_the_path():
 
 
 CACHE_SCRIPT = """
-import sys, hashlib, numpy as np
+import sys, hashlib, json, numpy as np
+from numba.core import event
 from usv_envs import FormationVectorEnv
-venv = FormationVectorEnv(4, scenario="random", num_threads=int(sys.argv[1]))
-venv.reset(seed=0)
-for _ in range(20):
-    obs, *_ = venv.step(np.full((4, 3, 2), 0.1))
-print(hashlib.sha256(obs.tobytes()).hexdigest())
+with event.install_recorder("numba:compile") as compiled:
+    venv = FormationVectorEnv(4, scenario="random", num_threads=int(sys.argv[1]))
+    venv.reset(seed=0)
+    for _ in range(20):
+        obs, *_ = venv.step(np.full((4, 3, 2), 0.1))
+names = sorted({e.data["dispatcher"].py_func.__qualname__ for _, e in compiled.buffer})
+print(json.dumps([hashlib.sha256(obs.tobytes()).hexdigest(), names]))
 """
 
 
 @pytest.mark.slow
 def test_serial_and_threaded_kernels_share_a_cold_cache_across_processes(tmp_path):
-    """Each process after the first loads the kernels from numba's disk cache. The serial and
-    parallel kernels need cache files of their own: sharing one, the threaded kernel compiled
-    first fails on a cold cache, then the serial kernel crashes and the threaded one runs
-    serially."""
+    """Each process after the first loads the kernels from numba's disk cache: once each
+    thread count has run, a process compiles nothing (a kernel numba cannot cache compiles
+    in every process). The serial and parallel kernels need cache files of their own:
+    sharing one, the threaded kernel compiled first fails on a cold cache, then the serial
+    kernel crashes and the threaded one runs serially."""
+    import json
     import os
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    digests = []
+    digests, compiled = [], []
     for threads in (2, 1, 2, 1):
         out = subprocess.run(
             [sys.executable, "-c", CACHE_SCRIPT, str(threads)],
@@ -129,8 +134,12 @@ def test_serial_and_threaded_kernels_share_a_cold_cache_across_processes(tmp_pat
             env=env,
         )
         assert out.returncode == 0, f"{threads} threads: {out.stderr[-2000:]}"
-        digests.append(out.stdout.strip())
+        digest, names = json.loads(out.stdout.strip().splitlines()[-1])
+        digests.append(digest)
+        compiled.append(names)
     assert len(digests[0]) == 64 and len(set(digests)) == 1
+    assert compiled[0] and compiled[1], "the cache started empty"
+    assert compiled[2:] == [[], []], f"compiled with a warm cache: {compiled[2:]}"
 
 
 def test_borrowed_arrays_share_data_and_keep_writes_in_threaded_loops():

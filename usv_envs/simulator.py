@@ -199,8 +199,8 @@ def _advance_range(
 
 
 @njit(cache=True, parallel=True)
-def _advance_parallel(n_envs, *args):  # pragma: no cover - compiled
-    """:func:`_advance_range` of every env on numba's threads, one chunk of envs per thread
+def _advance_parallel(n_chunks, n_envs, *args):  # pragma: no cover - compiled
+    """:func:`_advance_range` of every env on numba's threads in ``n_chunks`` chunks of envs
     (usv_envs.threads); ``args`` are its arguments before lo and hi.
 
     Each chunk is a serial call: the threaded kernel reuses the serial compilation, where a
@@ -208,9 +208,9 @@ def _advance_parallel(n_envs, *args):  # pragma: no cover - compiled
     parfor passes analyse every inlined law); and no array is written inside the parallel
     loop itself (numba's parfor pass dropped writes to borrowed arrays there). One chunk per
     thread, not THREAD_CHUNKS: each call unpacks the parameters and cuts the views, and 64
-    chunks ran 7 % slower at 1024 envs on 2 threads.
+    chunks ran 7 % slower at 1024 envs on 2 threads. The caller passes the thread count:
+    read in here (numba.get_num_threads), it made the kernel uncacheable.
     """
-    n_chunks = min(n_envs, get_num_threads())
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(c, n_envs, n_chunks)
         _advance_range(*args, lo, hi)
@@ -286,6 +286,6 @@ def advance(
     )  # fmt: skip
     n_envs = state.eta.shape[0]
     if parallel:
-        _advance_parallel(n_envs, *args)
+        _advance_parallel(min(n_envs, get_num_threads()), n_envs, *args)
     else:
         _advance_range(*args, 0, n_envs)
