@@ -189,6 +189,31 @@ def test_borrowed_block_is_the_reshaped_slice_compiled_and_in_python():
     np.testing.assert_array_equal(borrowed_block(buf, 3, (2, 3, 4)), expected)
 
 
+def test_an_inlined_law_runs_in_compiled_callers_and_from_python():
+    """An @inlined law has no Python wrapper of its own: compiled callers inline it, and a
+    call from Python goes to its wrapped twin; both give the Python function's numbers."""
+    from numba import njit
+
+    from usv_envs.numba_ext import FAST
+    from usv_envs.paths import wrap
+
+    @njit
+    def wrap_all(angles, out):
+        for k in range(angles.shape[0]):
+            out[k] = wrap(angles[k])
+
+    angles = np.linspace(-20.0, 20.0, 101)
+    compiled = np.empty_like(angles)
+    wrap_all(angles, compiled)
+    from_python = np.array([wrap(a) for a in angles])
+    plain = np.array([getattr(wrap, "py_func", wrap)(a) for a in angles])
+    np.testing.assert_array_equal(compiled, plain)
+    np.testing.assert_array_equal(from_python, plain)
+    if FAST:
+        assert not wrap.targetoptions.get("inline")  # LLVM inlines it, not numba's IR pass
+        assert wrap.targetoptions["no_cpython_wrapper"] and wrap._python_twin is not None
+
+
 def test_state_fields_tile_the_kernel_buffer_and_copies_keep_it():
     """The kernels see a SimState as one buffer (sim_state.state_views): every float field
     is a view of it, the fields cover it exactly once, and a copy is a new buffer with the

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from usv_envs.control import C, reference_control
 from usv_envs.dynamics import body_acceleration
 from usv_envs.guidance import path_parameter_rate_body
+from usv_envs.numba_ext import inlined
 from usv_envs.observer import observer_rate
 from usv_envs.params import ControllerParams
 from usv_envs.paths import base_point, offset_path_frame, offset_point
@@ -29,7 +28,7 @@ _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN
 _COS_CHI_D, _SIN_CHI_D, _SPEED_FACTOR = KIN["cos_chi_d"], KIN["sin_chi_d"], KIN["speed_factor"]
 
 
-@njit(cache=True, inline="always")
+@inlined
 def _surge_setpoint(
     g: ControllerParams,
     i: int,
@@ -45,7 +44,7 @@ def _surge_setpoint(
     return speed_factor * theta_dot_0 + correction
 
 
-@njit(cache=True, inline="always")
+@inlined
 def evaluate_env(b, model, g, views, tau_offset, use_offset):  # pragma: no cover - compiled
     """Evaluate the controller of every vessel of env b (leader first) at the current state,
     and the geometry the next RK4 step starts from (``kin``).
@@ -107,7 +106,7 @@ def evaluate_env(b, model, g, views, tau_offset, use_offset):  # pragma: no cove
             theta_dot_0 = ctrl[b, 0, THETA_DOT]
 
 
-@njit(cache=True, inline="always")
+@inlined
 def formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl):  # pragma: no cover
     """Formation errors of env b against the leader's virtual-structure point
     P_d(theta_0) + L_i (only read after a call, so computed once per call)."""
@@ -121,7 +120,7 @@ def formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl):  # pragm
 SMALL_ANGLE = 0.1  # [rad] below this, rotated uses its series (error < 1e-17)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def rotated(c0, s0, d, angle):  # pragma: no cover - compiled
     """(cos, sin) of angle = a0 + d from (c0, s0) = (cos, sin)(a0).
 
@@ -139,7 +138,7 @@ def rotated(c0, s0, d, angle):  # pragma: no cover - compiled
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@njit(cache=True, inline="always")
+@inlined
 def derivative(
     plant, model, g, y, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r, te_u, te_v, te_r, k, stage
 ):  # pragma: no cover - compiled
@@ -168,7 +167,7 @@ def derivative(
     )
 
 
-@njit(cache=True, inline="always")
+@inlined
 def sea_samples(sea_p, sea, noise, b, i, row, te):  # pragma: no cover - compiled
     """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance the wave
     filters sea[b, i] by dt with the unit normals of noise row ``row`` of env b."""

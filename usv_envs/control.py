@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from usv_envs.dynamics import damping
 from usv_envs.guidance import (
     analytic_rd,
@@ -19,6 +17,7 @@ from usv_envs.guidance import (
     los_heading,
     path_parameter_rate_body,
 )
+from usv_envs.numba_ext import inlined
 from usv_envs.observer import observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import wrap
@@ -60,12 +59,12 @@ _TAU_HAT_V, _TAU_HAT_R, _U_D = C["tau_hat_v"], C["tau_hat_r"], C["u_d"]
 _CHI_D, _KAPPA = C["chi_d"], C["kappa"]
 
 
-@njit(cache=True, inline="always")
+@inlined
 def _clip(value: float, limit: float) -> float:
     return min(max(value, -limit), limit)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def _yaw_reference(g, psi_d, filt0, filt1, chi_d_dot, y_e, y_e_dot, beta_dot):
     """(psi_ref [rad], r_d [rad/s], r_d_dot [rad/s^2], and the r_d filter's derivatives)
     from the r_d source (docs/model.md#heading-law)."""
@@ -86,7 +85,7 @@ def _yaw_reference(g, psi_d, filt0, filt1, chi_d_dot, y_e, y_e_dot, beta_dot):
     return psi_ref, r_d, r_d_dot, fd0, fd1
 
 
-@njit(cache=True, inline="always")
+@inlined
 def _heading_torque(m, g, u, v, r, d3, h2, psi_t, r_d, r_d_dot):
     """The sliding-mode heading law's saturated yaw moment tau_r [N m] (eq. 18, C10)."""
     r_t = r - r_d
@@ -102,7 +101,7 @@ def _heading_torque(m, g, u, v, r, d3, h2, psi_t, r_d, r_d_dot):
     return _clip(tau_r, g.max_torque)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def reference_control(
     m: VesselParams,
     g: ControllerParams,

@@ -12,16 +12,17 @@ import math
 import numpy as np
 from numba import njit
 
+from usv_envs.numba_ext import inlined
 from usv_envs.params import VesselParams
 
 
-@njit(cache=True, inline="always")
+@inlined
 def damping(p: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float]:
     """Diagonal damping coefficients d11(u), d22(v), d33(r) [kg/s, kg/s, kg m^2/s]."""
     return p.d11 + p.d11q * abs(u), p.d22 + p.d22q * abs(v), p.d33 + p.d33q * abs(r)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def body_acceleration(
     p: VesselParams,
     u: float,
@@ -44,7 +45,7 @@ def body_acceleration(
     return du, dv, dr
 
 
-@njit(cache=True, inline="always")
+@inlined
 def kinematics(psi: float, u: float, v: float, r: float) -> tuple[float, float, float]:
     """eta_dot of eq. (1): x_dot, y_dot [m/s], psi_dot [rad/s] (x east, y north)."""
     c = math.cos(psi)

@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from usv_envs.numba_ext import inlined
 from usv_envs.paths import wrap
 
 
-@njit(cache=True, inline="always")
+@inlined
 def frenet_errors(x: float, y: float, x_d: float, y_d: float, chi_d: float) -> tuple[float, float]:
     """Along-track x_e and cross-track y_e [m] of eq. (4) (corrected, C3).
 
@@ -22,7 +21,7 @@ def frenet_errors(x: float, y: float, x_d: float, y_d: float, chi_d: float) -> t
     return frenet_errors_tangent(x, y, x_d, y_d, math.cos(chi_d), math.sin(chi_d))
 
 
-@njit(cache=True, inline="always")
+@inlined
 def frenet_errors_tangent(
     x: float, y: float, x_d: float, y_d: float, c: float, s: float
 ) -> tuple[float, float]:
@@ -32,7 +31,7 @@ def frenet_errors_tangent(
     return c * dx + s * dy, -s * dx + c * dy
 
 
-@njit(cache=True, inline="always")
+@inlined
 def path_parameter_rate(
     speed: float, chi_e: float, x_e: float, k_x: float, speed_factor: float
 ) -> float:
@@ -40,7 +39,7 @@ def path_parameter_rate(
     return (speed * math.cos(chi_e) + k_x * x_e) / speed_factor
 
 
-@njit(cache=True, inline="always")
+@inlined
 def path_parameter_rate_body(
     u: float, v: float, cos_rel: float, sin_rel: float, x_e: float, k_x: float, sf: float
 ) -> float:
@@ -52,13 +51,13 @@ def path_parameter_rate_body(
     return (u * cos_rel - v * sin_rel + k_x * x_e) / sf
 
 
-@njit(cache=True, inline="always")
+@inlined
 def los_heading(chi_d: float, y_e: float, beta: float, delta: float) -> float:
     """Desired heading psi_d of eq. (7) (C6: look-ahead Delta) [rad], wrapped."""
     return wrap(chi_d + math.atan(-y_e / delta) - beta)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def analytic_rd(
     chi_d_dot: float, y_e: float, y_e_dot: float, beta_dot: float, delta: float
 ) -> float:

@@ -18,22 +18,34 @@ Two speed-ups depend on how numba lays out arrays and Generators in compiled cod
   are exactly those of numpy's ``standard_normal``. The addresses are only valid while the
   Generator object lives; :class:`GeneratorTable` keeps a reference to it.
 
+- ``@inlined``: a law compiled once per signature, with no Python or C entry of its own,
+  that LLVM inlines into each compiled caller (numba's ``forceinline``). numba's own
+  ``inline="always"`` copies the law's IR into every call site and types and lowers each
+  copy: with 65 laws and their call sites, that was a third of a cold start. numba builds a
+  Python and a C wrapper for every compiled function, another sixth of a cold start when
+  laws are compiled on their own; only compiled code calls a law, so it gets neither. A call
+  from Python (tests, debugging, a path's set-up) goes to a twin compiled with numba's
+  wrappers on first use, cached under a name of its own.
+
 The **plain fallback** uses none of numba's internals: ``borrowed`` is the array itself,
-``borrowed_block`` a slice reshaped, and the sea noise is drawn in Python by numpy
-(:data:`COMPILED_GENERATORS` is False). It gives the same numbers, more slowly. It is used
-when ``USV_ENVS_PLAIN_NUMBA=1`` is set before ``usv_envs`` is imported, when the internals
-this module needs are missing from the installed numba, and with ``NUMBA_DISABLE_JIT=1``
-(then every kernel runs as Python). Its compiled kernels are cached in ``usv_envs-plain``
-under ``NUMBA_CACHE_DIR`` (or ``~/.cache``), apart from the fast ones.
+``borrowed_block`` a slice reshaped, ``@inlined`` plain ``njit(cache=True)``, and the sea
+noise is drawn in Python by numpy (:data:`COMPILED_GENERATORS` is False). It gives the same
+numbers, more slowly. It is used when ``USV_ENVS_PLAIN_NUMBA=1`` is set before ``usv_envs``
+is imported, when the internals this module needs are missing from the installed numba, and
+with ``NUMBA_DISABLE_JIT=1`` (then every kernel runs as Python). Its compiled kernels are
+cached in ``usv_envs-plain`` under ``NUMBA_CACHE_DIR`` (or ``~/.cache``), apart from the fast
+ones.
 """
 
 from __future__ import annotations
 
 import ctypes
 import os
+import types as types_module
 import warnings
 
 import numpy as np
+from numba import njit
 from numba.core import config
 from numba.extending import register_jitable
 
@@ -41,6 +53,7 @@ from numba.extending import register_jitable
 def _internals_available() -> bool:
     try:
         from numba.core import cgutils, types  # noqa: F401
+        from numba.core.registry import CPUDispatcher  # noqa: F401
         from numba.extending import intrinsic, lower_builtin, type_callable  # noqa: F401
         from numba.np.arrayobj import populate_array  # noqa: F401
 
@@ -67,6 +80,64 @@ if PLAIN and not config.DISABLE_JIT:
     )
 # Compiled code can rebuild Generators from addresses (else the noise is drawn in Python).
 COMPILED_GENERATORS = FAST
+
+
+# The options of an inlined law: LLVM inlines it (forceinline), and it has no entry for Python
+# or C callers (the wrappers are what they would call).
+_INLINED_OPTIONS = {
+    "nopython": True,
+    "forceinline": True,
+    "no_cpython_wrapper": True,
+    "no_cfunc_wrapper": True,
+}
+
+
+def _renamed(function, suffix: str):
+    """``function`` under another qualified name: numba's disk cache files a function by its
+    name and keys entries on neither options nor wrappers, so the twin needs its own name."""
+    twin = types_module.FunctionType(
+        function.__code__,
+        function.__globals__,
+        function.__name__,
+        function.__defaults__,
+        function.__closure__,
+    )
+    twin.__qualname__ = f"{function.__qualname__}.{suffix}"
+    twin.__module__ = function.__module__
+    return twin
+
+
+def _inlined_dispatcher_class() -> type:
+    from numba.core.registry import CPUDispatcher
+
+    class InlinedLaw(CPUDispatcher):
+        """A compiled law for compiled callers; Python calls go to its wrapped twin."""
+
+        _python_twin = None
+
+        def __call__(self, *args, **kwargs):
+            # Without a Python wrapper, numba's own dispatch would jump to a null entry.
+            if self._python_twin is None:
+                self._python_twin = njit(cache=True)(_renamed(self.py_func, "python_entry"))
+            return self._python_twin(*args, **kwargs)
+
+    return InlinedLaw
+
+
+_INLINED_DISPATCHER = _inlined_dispatcher_class() if FAST else None
+
+
+def inlined(function):
+    """Compile ``function`` as a law that compiled callers inline (see the module docstring).
+
+    Called from Python, it runs compiled all the same (a twin with numba's wrappers)."""
+    if config.DISABLE_JIT:
+        return function
+    if PLAIN:
+        return njit(cache=True)(function)
+    law = _INLINED_DISPATCHER(py_func=function, locals={}, targetoptions=dict(_INLINED_OPTIONS))
+    law.enable_caching()
+    return law
 
 
 def _identity(arr):

@@ -9,13 +9,12 @@ Units: N, N, N m.
 
 from __future__ import annotations
 
-from numba import njit
-
 from usv_envs.dynamics import damping
+from usv_envs.numba_ext import inlined
 from usv_envs.params import ControllerParams, VesselParams
 
 
-@njit(cache=True, inline="always")
+@inlined
 def nominal_forces(m: VesselParams, u: float, v: float, r: float) -> tuple[float, float, float]:
     """C_hat(nu) nu + D_hat(nu) nu of the nominal model [N, N, N m]."""
     d1, d2, d3 = damping(m, u, v, r)
@@ -26,7 +25,7 @@ def nominal_forces(m: VesselParams, u: float, v: float, r: float) -> tuple[float
     )
 
 
-@njit(cache=True, inline="always")
+@inlined
 def observer_estimate(
     m: VesselParams,
     g: ControllerParams,
@@ -41,7 +40,7 @@ def observer_estimate(
     return mu0 + g.k_eu * m.m11 * u, mu1 + g.k_ev * m.m22 * v, mu2 + g.k_er * m.m33 * r
 
 
-@njit(cache=True, inline="always")
+@inlined
 def observer_rate(
     m: VesselParams,
     g: ControllerParams,
@@ -60,7 +59,7 @@ def observer_rate(
     return g.k_eu * (f0 - tau_u - h0), g.k_ev * (f1 - h1), g.k_er * (f2 - tau_r - h2)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def lumped_disturbance(
     m: VesselParams,
     u: float,

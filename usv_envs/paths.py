@@ -19,6 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
+from usv_envs.numba_ext import borrowed, inlined
+
 S0, LENGTH, X0, Y0, CHI0, KAPPA = range(6)
 SEGMENT_FIELDS = 6
 # The compiled functions read a segment *table*: the six fields, then cos(chi0) and
@@ -42,7 +44,7 @@ def segment_table(segments: np.ndarray) -> np.ndarray:
     return table
 
 
-@njit(cache=True, inline="always")
+@inlined
 def wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     if -math.pi <= a < math.pi:  # the common case: no fmod (it is slow and rounds)
@@ -50,14 +52,14 @@ def wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True, inline="always")
+@inlined
 def _norm(a: float, b: float) -> float:
     """sqrt(a^2 + b^2) for the O(1) components of dp/ds: libm's hypot guards against
     overflow that cannot happen here and costs about ten times as much."""
     return math.sqrt(a * a + b * b)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def segment_index(seg: np.ndarray, nseg: int, s: float) -> int:
     """Index of the segment that holds arc length s [m] (first/last beyond the ends)."""
     j = 0
@@ -69,14 +71,14 @@ def segment_index(seg: np.ndarray, nseg: int, s: float) -> int:
     return j
 
 
-@njit(cache=True, inline="always")
+@inlined
 def curvature_at(seg: np.ndarray, nseg: int, s: float) -> float:
     """Signed base-path curvature at s [1/m] (path_point's last entry, without the point)."""
     kappa = seg[segment_index(seg, nseg, s), KAPPA]
     return kappa if kappa != 0.0 else 0.0  # +0.0 on lines, as path_point gives
 
 
-@njit(cache=True, inline="always")
+@inlined
 def offset_speed_factor(
     seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
 ) -> float:
@@ -88,7 +90,7 @@ def offset_speed_factor(
     return _norm(1.0 - oy * kappa, ox * kappa)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def base_point(
     seg: np.ndarray, nseg: int, s: float
 ) -> tuple[float, float, float, float, float, float]:
@@ -117,7 +119,7 @@ def path_point(seg: np.ndarray, nseg: int, s: float) -> tuple[float, float, floa
     return x, y, chi, kappa
 
 
-@njit(cache=True, inline="always")
+@inlined
 def _offset_tangent(
     x: float, y: float, kappa: float, c: float, sn: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float, float, float, float, float, float]:
@@ -135,7 +137,7 @@ def _offset_tangent(
     return px, py, c * ca - sn * sa, sn * ca + c * sa, sf, along, lateral
 
 
-@njit(cache=True, inline="always")
+@inlined
 def offset_path_frame(
     seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float, float, float, float, float, float]:
@@ -164,7 +166,7 @@ def offset_path_point(
     return x, y, chi, kappa, sf
 
 
-@njit(cache=True, inline="always")
+@inlined
 def offset_path_tangent(
     seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float, float, float, float]:
@@ -177,7 +179,7 @@ def offset_path_tangent(
     return px, py, ct, st, sf
 
 
-@njit(cache=True, inline="always")
+@inlined
 def offset_point(
     x: float, y: float, c: float, sn: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float]:
@@ -189,6 +191,7 @@ def offset_point(
 
 @njit(cache=True)
 def _evaluate(seg, nseg, s, ox, oy, frame, out):  # pragma: no cover - compiled
+    seg = borrowed(seg)  # no reference counts in the inlined laws' calls
     for k in range(s.shape[0]):
         x, y, chi, kappa, sf = offset_path_point(seg, nseg, s[k], ox, oy, frame)
         out[k, 0] = x
@@ -202,6 +205,7 @@ def _evaluate(seg, nseg, s, ox, oy, frame, out):  # pragma: no cover - compiled
 def _project(seg, nseg, grid, px, py, ox, oy, frame, lo, hi):  # pragma: no cover - compiled
     """Path.project: the grid point nearest to (px, py), then four along-track Newton steps
     clipped to [lo, hi] (one call: the numpy version cost about 45 us per projection)."""
+    seg = borrowed(seg)  # no reference counts in the inlined laws' calls
     best, best_d2 = 0, np.inf
     for k in range(grid.shape[0]):
         x, y, _, _, _ = offset_path_point(seg, nseg, grid[k], ox, oy, frame)

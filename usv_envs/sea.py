@@ -20,7 +20,13 @@ import numpy as np
 from numba import njit, prange
 from scipy.linalg import expm
 
-from usv_envs.numba_ext import COMPILED_GENERATORS, draw_normals, generator_at
+from usv_envs.numba_ext import (
+    COMPILED_GENERATORS,
+    borrowed,
+    draw_normals,
+    generator_at,
+    inlined,
+)
 
 CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
 
@@ -145,7 +151,7 @@ def initial_sea_state(
     return state
 
 
-@njit(cache=True, inline="always")
+@inlined
 def sea_advance(x, b, i, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - compiled
     """Advance filter state x[b, i, j] (length 2; x has shape (B, N, 3, 2)) by one half step
     with unit normals e0, e1 (indices, not a view: no reference counting in the hot loop)."""
@@ -232,6 +238,8 @@ def simulate_sea(
 @njit(cache=True)
 def _simulate_sea(state, phi, chol, sqrt_q, noise, out):  # pragma: no cover - compiled
     """state (1, n, 3, 2) advanced over the half steps of noise (K, n, 3, 2) into out."""
+    # Borrowed: no reference counts in the inlined law's calls.
+    state, phi, chol = borrowed(state), borrowed(phi), borrowed(chol)
     for n in range(state.shape[1]):
         for j in range(3):
             out[0, n, j] = state[0, n, j, 1]

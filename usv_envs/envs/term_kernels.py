@@ -8,6 +8,10 @@ functions. The trailing parameters are fixed: an observation row ``(b, i, o, k)`
 entries into the vessel's observation ``o`` from column ``k`` and returns the next column; a
 reward row ``(b, i, w)`` returns its term given its weight ``w``; a termination row ``(b, i)``
 says whether the vessel meets its condition.
+
+The rows are inlined by numba (``inline="always"``), not compiled on their own and inlined
+by LLVM as the physics laws are (``usv_envs.numba_ext.inlined``): inlined by LLVM, the
+observation loops compiled to AVX-512 vector code, and a single-env step ran 25-35 % slower.
 """
 
 from __future__ import annotations
