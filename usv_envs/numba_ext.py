@@ -1,6 +1,7 @@
 """Everything of usv_envs that reaches into numba's internals, with a plain fallback.
 
-Two speed-ups depend on how numba lays out arrays and Generators in compiled code:
+Two speed-ups depend on how numba lays out arrays and Generators in compiled code, and a
+compile-time saving on how it builds and links compiled functions:
 
 - ``borrowed(a)`` and ``borrowed_block(buf, offset, shape)``: arrays without a reference
   count, for compiled hot loops. numba counts references to every array value it binds: each
@@ -21,7 +22,7 @@ Two speed-ups depend on how numba lays out arrays and Generators in compiled cod
 - ``@inlined``: a law compiled once per signature, with no Python or C entry of its own,
   that LLVM inlines into each compiled caller (numba's ``forceinline``). numba's own
   ``inline="always"`` copies the law's IR into every call site and types and lowers each
-  copy: with 65 laws and their call sites, that was a third of a cold start. numba builds a
+  copy: for the physics and path laws, that was a third of a cold start. numba builds a
   Python and a C wrapper for every compiled function, another sixth of a cold start when
   laws are compiled on their own; only compiled code calls a law, so it gets neither. A call
   from Python (tests, debugging, a path's set-up) goes to a twin compiled with numba's
