@@ -108,7 +108,7 @@ def _renamed(function, suffix: str):
     return twin
 
 
-def _inlined_dispatcher_class() -> type:
+if FAST:
     from numba.core.registry import CPUDispatcher
 
     class InlinedLaw(CPUDispatcher):
@@ -122,11 +122,6 @@ def _inlined_dispatcher_class() -> type:
                 self._python_twin = njit(cache=True)(_renamed(self.py_func, "python_entry"))
             return self._python_twin(*args, **kwargs)
 
-    return InlinedLaw
-
-
-_INLINED_DISPATCHER = _inlined_dispatcher_class() if FAST else None
-
 
 def inlined(function):
     """Compile ``function`` as a law that compiled callers inline (see the module docstring).
@@ -136,7 +131,7 @@ def inlined(function):
         return function
     if PLAIN:
         return njit(cache=True)(function)
-    law = _INLINED_DISPATCHER(py_func=function, locals={}, targetoptions=dict(_INLINED_OPTIONS))
+    law = InlinedLaw(py_func=function, locals={}, targetoptions=dict(_INLINED_OPTIONS))
     law.enable_caching()
     return law
 
