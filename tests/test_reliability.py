@@ -214,6 +214,43 @@ def test_an_inlined_law_runs_in_compiled_callers_and_from_python():
         assert wrap.targetoptions["no_cpython_wrapper"] and wrap._python_twin is not None
 
 
+def test_an_inline_jitable_helper_is_only_inlined_and_plain_to_python():
+    """An @inline_jitable helper is copied into each compiled caller and never compiled on
+    its own; Python calls the function as it is. Both give the function's numbers."""
+    from numba import njit
+
+    from usv_envs.numba_ext import FAST, inline_jitable
+
+    def halves(total, k):
+        return total // 2 + k, total - total // 2
+
+    helper = inline_jitable(halves)
+
+    @njit
+    def caller(total):
+        return helper(total, 1)
+
+    assert caller(7) == halves(7, 1) == helper(7, 1) == (4, 4)
+    if FAST:
+        assert helper.targetoptions["inline"] == "always"
+        assert helper.signatures == []  # inlined into caller, not compiled for Python
+
+
+def test_a_path_gives_its_kernels_one_array_type():
+    """Users see a read-only segment table; the kernels get a writable array with the same
+    numbers (numba types a read-only array apart, and each path law compiled twice)."""
+    from usv_envs.paths import Path
+
+    path = Path.from_pieces((0.0, 0.0), 0.0, [(10.0, 0.0), (5.0, 0.1)])
+    assert not path.table.flags.writeable
+    with pytest.raises(ValueError):
+        path.table[0, 0] = 1.0
+    kernel_table = path._table
+    assert kernel_table.flags.writeable and np.shares_memory(kernel_table, path.table)
+    np.testing.assert_array_equal(kernel_table, path.table)
+    assert path.evaluate(12.0)["x"] == pytest.approx(path.evaluate(np.array([12.0]))["x"][0])
+
+
 def test_state_fields_tile_the_kernel_buffer_and_copies_keep_it():
     """The kernels see a SimState as one buffer (sim_state.state_views): every float field
     is a view of it, the fields cover it exactly once, and a copy is a new buffer with the

@@ -24,9 +24,8 @@ from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba.extending import register_jitable
 
-from usv_envs.numba_ext import borrowed_block
+from usv_envs.numba_ext import borrowed_block, inline_jitable
 
 Dim = int | str
 
@@ -72,7 +71,7 @@ def views_function(name: str, blocks: Sequence[Block], dims: Sequence[str], doc:
         lines.append(f"    o += {_product(block.shape)}")
     lines.append(f"    return ({''.join(b.name + ', ' for b in blocks)})")
     function = generated_function(name, "\n".join(lines) + "\n", {"borrowed_block": borrowed_block})
-    return register_jitable(inline="always")(function)
+    return inline_jitable(function)
 
 
 def size_function(blocks: Sequence[Block], dims: Sequence[str]) -> Callable[..., int]:
@@ -114,9 +113,7 @@ def record_reader(name: str, record: type, blocks: Sequence[Block]) -> Callable:
         k += math.prod(block.shape)
     lines.append(f"    return Record({', '.join(fields)})")
     namespace = {"borrowed_block": borrowed_block, "Record": record}
-    return register_jitable(inline="always")(
-        generated_function(name, "\n".join(lines) + "\n", namespace)
-    )
+    return inline_jitable(generated_function(name, "\n".join(lines) + "\n", namespace))
 
 
 def pack_record(record: NamedTuple, blocks: Sequence[Block]) -> np.ndarray:
@@ -145,4 +142,4 @@ def picker(blocks: Sequence[Block], names: Sequence[str]) -> Callable:
             raise ValueError(f"no block {name!r}; the layout has {order}")
     picks = "".join(f"views[{order.index(n)}], " for n in names)
     source = f"def pick(views):\n    return ({picks})\n"
-    return register_jitable(inline="always")(generated_function("pick", source, {}))
+    return inline_jitable(generated_function("pick", source, {}))

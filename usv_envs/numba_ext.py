@@ -27,9 +27,13 @@ compile-time saving on how it builds and links compiled functions:
   laws are compiled on their own; only compiled code calls a law, so it gets neither. A call
   from Python (tests, debugging, a path's set-up) goes to a twin compiled with numba's
   wrappers on first use, cached under a name of its own.
+- ``@inline_jitable``: a small helper (the generated views and record readers, a chunk's
+  bounds) that numba copies into each compiled caller and never compiles on its own; Python
+  calls the function as it is.
 
 The **plain fallback** uses none of numba's internals: ``borrowed`` is the array itself,
-``borrowed_block`` a slice reshaped, ``@inlined`` plain ``njit(cache=True)``, and the sea
+``borrowed_block`` a slice reshaped, ``@inlined`` plain ``njit(cache=True)``,
+``@inline_jitable`` numba's ``register_jitable(inline="always")``, and the sea
 noise is drawn in Python by numpy (:data:`COMPILED_GENERATORS` is False). It gives the same
 numbers, more slowly. It is used when ``USV_ENVS_PLAIN_NUMBA=1`` is set before ``usv_envs``
 is imported, when the internals this module needs are missing from the installed numba, and
@@ -136,6 +140,33 @@ def inlined(function):
     return law
 
 
+if FAST:
+
+    class InlineJitable(CPUDispatcher):
+        """Copied by numba into each compiled caller; a plain function to Python."""
+
+        def __call__(self, *args, **kwargs):
+            return self.py_func(*args, **kwargs)
+
+
+def inline_jitable(function):
+    """``function`` for compiled callers to inline at numba's first stage (each caller types
+    and lowers its copy), and for Python to call as it is: for small helpers such as the
+    generated views and record readers.
+
+    numba's public form, ``register_jitable(inline="always")``, also compiles the helper on
+    its own and types it a second time for every signature before inlining it: for the
+    dozen helpers of one env step, a tenth of a cold start. A dispatcher with
+    ``inline="always"`` is only inlined, but a Python call would compile it.
+    """
+    if config.DISABLE_JIT:
+        return function
+    if PLAIN:
+        return register_jitable(inline="always")(function)
+    options = {"nopython": True, "inline": "always"}
+    return InlineJitable(py_func=function, locals={}, targetoptions=options)
+
+
 def _identity(arr):
     return arr
 
@@ -187,7 +218,7 @@ def _python_draw_normals(rng: np.random.Generator, out: np.ndarray, start: int, 
     out[start:stop] = rng.standard_normal(stop - start)
 
 
-@register_jitable(inline="always")
+@inline_jitable
 def _compiled_draw_normals(rng, out, start, stop):  # pragma: no cover - compiled
     for k in range(start, stop):
         out[k] = rng.standard_normal()

@@ -244,7 +244,10 @@ class Path:
             raise ValueError("every segment must have positive length")
         seg.setflags(write=False)
         self.segments = seg
-        self.table = segment_table(seg)  # what the compiled functions read
+        # What the compiled functions read. They get the writable array: a read-only one is
+        # another array type to numba, and every path law would compile a second time.
+        self._table = segment_table(seg)
+        self.table = self._table.view()
         self.table.setflags(write=False)
         self.name = name
 
@@ -298,7 +301,7 @@ class Path:
         out = np.empty((flat.shape[0], 5))
         frame_code = _frame_code(frame)
         _evaluate(
-            self.table,
+            self._table,
             self.n_segments,
             flat,
             float(offset[0]),
@@ -340,7 +343,7 @@ class Path:
         ox, oy = float(offset[0]), float(offset[1])
         frame_code = _frame_code(frame)
         return _project(
-            self.table, self.n_segments, grid, px, py, ox, oy, frame_code, float(lo), float(hi)
+            self._table, self.n_segments, grid, px, py, ox, oy, frame_code, float(lo), float(hi)
         )
 
     def __repr__(self) -> str:

@@ -6,7 +6,7 @@ kernel on each chunk: the same numbers as the serial kernel, from the same compi
 
 from __future__ import annotations
 
-from numba.extending import register_jitable
+from usv_envs.numba_ext import inline_jitable
 
 # The threaded features' chunks: enough to balance dozens of threads, few enough that a
 # chunk's call costs nothing next to its work. The physics kernel takes one chunk per thread
@@ -15,7 +15,7 @@ from numba.extending import register_jitable
 THREAD_CHUNKS = 64
 
 
-@register_jitable(inline="always")
+@inline_jitable
 def chunk_bounds(c: int, n_envs: int, n_chunks: int) -> tuple[int, int]:
     """Envs lo .. hi - 1 of chunk c of n_chunks (sizes differ by at most one)."""
     return c * n_envs // n_chunks, (c + 1) * n_envs // n_chunks

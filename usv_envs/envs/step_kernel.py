@@ -18,13 +18,12 @@ import math
 
 import numpy as np
 from numba import njit
-from numba.extending import register_jitable
 
 from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.features_kernel import compute_features
 from usv_envs.envs.info import gather_info
 from usv_envs.layout import Block, size_function, views_function
-from usv_envs.numba_ext import borrowed_block
+from usv_envs.numba_ext import borrowed_block, inline_jitable
 from usv_envs.sim_state import state_picker, state_views
 from usv_envs.simulator import _advance_range
 from usv_envs.threads import chunk_bounds
@@ -77,7 +76,7 @@ def pack_step_constants(
 ) = range(N_CONSTANT_SCALARS)  # fmt: skip
 
 
-@register_jitable(inline="always")
+@inline_jitable
 def _step_constants(c):  # pragma: no cover - compiled
     """The constants of a :func:`pack_step_constants` array: the step's scalars, the action
     scale, and the features' constants (borrowed views and scalars, as Features.constants)."""
@@ -131,7 +130,7 @@ STEP_BAD_ACTION = 1  # an action entry is NaN or infinite
 STEP_NOISE_SHORT = 2  # an active env has fewer unread noise rows than the step needs
 
 
-@register_jitable(inline="always")
+@inline_jitable
 def _refusal(action, noise_pos, noise_end, active, n_steps):  # pragma: no cover - compiled
     flat = action.reshape(-1)
     for k in range(flat.shape[0]):
