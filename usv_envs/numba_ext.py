@@ -1,7 +1,7 @@
 """Everything of usv_envs that reaches into numba's internals, with a plain fallback.
 
-Two speed-ups depend on how numba lays out arrays and Generators in compiled code, and a
-compile-time saving on how it builds and links compiled functions:
+Two speed-ups depend on how numba lays out arrays and Generators in compiled code, and two
+compile-time savings on how it builds and links compiled functions:
 
 - ``borrowed(a)`` and ``borrowed_block(buf, offset, shape)``: arrays without a reference
   count, for compiled hot loops. numba counts references to every array value it binds: each
@@ -126,6 +126,12 @@ if FAST:
                 self._python_twin = njit(cache=True)(_renamed(self.py_func, "python_entry"))
             return self._python_twin(*args, **kwargs)
 
+    class InlineJitable(CPUDispatcher):
+        """Copied by numba into each compiled caller; a plain function to Python."""
+
+        def __call__(self, *args, **kwargs):
+            return self.py_func(*args, **kwargs)
+
 
 def inlined(function):
     """Compile ``function`` as a law that compiled callers inline (see the module docstring).
@@ -138,15 +144,6 @@ def inlined(function):
     law = InlinedLaw(py_func=function, locals={}, targetoptions=dict(_INLINED_OPTIONS))
     law.enable_caching()
     return law
-
-
-if FAST:
-
-    class InlineJitable(CPUDispatcher):
-        """Copied by numba into each compiled caller; a plain function to Python."""
-
-        def __call__(self, *args, **kwargs):
-            return self.py_func(*args, **kwargs)
 
 
 def inline_jitable(function):
