@@ -236,6 +236,119 @@ def test_an_inline_jitable_helper_is_only_inlined_and_plain_to_python():
         assert helper.signatures == []  # inlined into caller, not compiled for Python
 
 
+def _holds_a_reference(numba_type) -> bool:
+    from numba.core.registry import cpu_target
+
+    return cpu_target.target_context.data_model_manager[numba_type].has_nrt_meminfo()
+
+
+def test_kernels_that_count_no_references_return_and_take_nothing_counted():
+    """A @kernel is compiled without numba's reference counts: what it returns must hold no
+    reference (numba could not give Python an array without one), and it must take no
+    Generator (unboxing one counts a reference that nothing would release)."""
+    from numba.core import types
+
+    from usv_envs.numba_ext import FAST, KERNELS
+
+    if not KERNELS:
+        pytest.skip("NUMBA_DISABLE_JIT: no compiled kernels")
+    env = formation_v0.parallel_env(action_mode="residual")
+    env.reset(seed=0)
+    env.step({a: np.zeros(2) for a in env.agents})
+    vec = FormationVectorEnv(2)
+    vec.reset(seed=0)
+    vec.step(np.zeros((2, 3, 2)))
+    compiled = [k for k in KERNELS if k.signatures]
+    # Kernels that only compiled callers call have signatures only after a cold compile.
+    assert {"env_step", "_advance_range"} <= {k.py_func.__name__ for k in compiled}
+    for k in compiled:
+        assert k.targetoptions.get("_nrt", True) is not FAST
+        for cres in k.overloads.values():
+            signature = cres.signature
+            assert not _holds_a_reference(signature.return_type), k.py_func.__name__
+            generators = [
+                a for a in signature.args if isinstance(a, types.NumPyRandomGeneratorType)
+            ]
+            assert not generators, k.py_func.__name__
+
+
+def test_every_compiled_function_sets_whether_it_counts_references():
+    """numba compiles a function that leaves reference counting unset with the setting of its
+    first compiled caller: which one that is would depend on the order of calls."""
+    import gc
+
+    from numba.core.registry import CPUDispatcher
+
+    from usv_envs import numba_ext
+
+    if not numba_ext.FAST:
+        pytest.skip("only the fast internals switch reference counting off")
+    InlineJitable = numba_ext.InlineJitable
+    env = formation_v0.parallel_env(action_mode="residual")
+    env.reset(seed=0)
+    env.step({a: np.zeros(2) for a in env.agents})
+    ours = [
+        d
+        for d in gc.get_objects()
+        if issubclass(type(d), CPUDispatcher)  # type(): gc also holds dead weak proxies
+        and str(d.py_func.__module__).startswith("usv_envs")
+        and not issubclass(type(d), InlineJitable)
+        and d.targetoptions.get("inline", "never") == "never"
+    ]
+    assert len(ours) > 20
+    unset = [d.py_func.__qualname__ for d in ours if "_nrt" not in d.targetoptions]
+    assert unset == []
+
+
+NRT_SCRIPT = """
+import json, numpy as np
+from numba.core.runtime import rtsys
+from usv_envs import FormationVectorEnv, formation_v0
+
+def live():
+    s = rtsys.get_allocation_stats()
+    return [s.alloc - s.free, s.mi_alloc - s.mi_free]
+
+env = formation_v0.parallel_env(scenario="random", action_mode="residual")
+vec = FormationVectorEnv(3, scenario="random")
+rng = np.random.default_rng(0)
+def run(n):
+    for k in range(n):
+        if not env.agents or k % 50 == 0:
+            env.reset(seed=k)
+        env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+        vec.step(rng.uniform(-1, 1, (3, 3, 2)))
+vec.reset(seed=0)
+run(20)
+before = live()
+run(300)
+print(json.dumps([before, live()]))
+"""
+
+
+@pytest.mark.slow
+def test_steps_and_resets_leave_no_compiled_allocation_behind():
+    """numba's allocation counts (NUMBA_NRT_STATS) are unchanged over 300 steps and resets
+    of both envs: mixing kernels with and without reference counts leaks nothing."""
+    import json
+    import os
+
+    from numba.core import config
+
+    if config.DISABLE_JIT:
+        pytest.skip("NUMBA_DISABLE_JIT: nothing compiled allocates")
+    out = subprocess.run(
+        [sys.executable, "-c", NRT_SCRIPT],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "NUMBA_NRT_STATS": "1"},
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    before, after = json.loads(out.stdout.strip().splitlines()[-1])
+    assert after == before
+
+
 def test_a_path_gives_its_kernels_one_array_type():
     """Users see a read-only segment table; the kernels get a writable array with the same
     numbers (numba types a read-only array apart, and each path law compiled twice)."""

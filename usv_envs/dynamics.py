@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from usv_envs.numba_ext import inlined
+from usv_envs.numba_ext import COUNTED, inlined
 from usv_envs.params import VesselParams
 
 
@@ -53,7 +53,7 @@ def kinematics(psi: float, u: float, v: float, r: float) -> tuple[float, float, 
     return u * c - v * s, u * s + v * c, r
 
 
-@njit(cache=True)
+@njit(cache=True, **COUNTED)
 def _plant_rk4(eta, nu, tau, tau_e, dt, n_steps, p):  # pragma: no cover - compiled
     out_eta = eta.copy()
     out_nu = nu.copy()

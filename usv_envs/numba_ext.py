@@ -1,6 +1,6 @@
 """Everything of usv_envs that reaches into numba's internals, with a plain fallback.
 
-Two speed-ups depend on how numba lays out arrays and Generators in compiled code, and two
+Two speed-ups depend on how numba lays out arrays and Generators in compiled code, and three
 compile-time savings on how it builds and links compiled functions:
 
 - ``borrowed(a)`` and ``borrowed_block(buf, offset, shape)``: arrays without a reference
@@ -30,10 +30,21 @@ compile-time savings on how it builds and links compiled functions:
 - ``@inline_jitable``: a small helper (the generated views and record readers, a chunk's
   bounds) that numba copies into each compiled caller and never compiles on its own; Python
   calls the function as it is.
+- ``@kernel`` (and the laws, and the generated features code): compiled without numba's
+  reference counting (its ``_nrt`` option off). numba counts a reference for each array a
+  function binds, packs into a tuple, passes or lets go: instructions for every field of
+  every array of every tuple. In the kernels of one env step that bookkeeping was a third of
+  the LLVM IR built on a cold start (98 k lines, 65 k without it). A kernel therefore only
+  reads and writes arrays it is given: it allocates none, returns no array (numba could not
+  hand one to Python without a reference), and takes no Generator from Python (numba counts
+  a reference to unbox one). ``tests/test_reliability.py`` checks the signatures of every
+  kernel. Without reference counts nothing frees what a kernel does not own, and the
+  arrays it is given stay owned by its caller for the whole call.
 
 The **plain fallback** uses none of numba's internals: ``borrowed`` is the array itself,
-``borrowed_block`` a slice reshaped, ``@inlined`` plain ``njit(cache=True)``,
-``@inline_jitable`` numba's ``register_jitable(inline="always")``, and the sea
+``borrowed_block`` a slice reshaped, ``@inlined`` and ``@kernel`` plain ``njit(cache=True)``
+(which counts references), ``@inline_jitable`` numba's
+``register_jitable(inline="always")``, and the sea
 noise is drawn in Python by numpy (:data:`COMPILED_GENERATORS` is False). It gives the same
 numbers, more slowly. It is used when ``USV_ENVS_PLAIN_NUMBA=1`` is set before ``usv_envs``
 is imported, when the internals this module needs are missing from the installed numba, and
@@ -87,6 +98,11 @@ if PLAIN and not config.DISABLE_JIT:
 COMPILED_GENERATORS = FAST
 
 
+# The jit options of compiled code that counts no references (see the module docstring), and
+# of code that does. Every compiled function of the package sets one: a function that sets
+# neither is compiled with the setting of whichever caller compiles it first.
+UNCOUNTED = {"_nrt": False} if FAST else {}
+COUNTED = {"_nrt": True} if FAST else {}
 # The options of an inlined law: LLVM inlines it (forceinline), and it has no entry for Python
 # or C callers (the wrappers are what they would call).
 _INLINED_OPTIONS = {
@@ -94,7 +110,20 @@ _INLINED_OPTIONS = {
     "forceinline": True,
     "no_cpython_wrapper": True,
     "no_cfunc_wrapper": True,
+    **UNCOUNTED,
 }
+# Every @kernel, for the test of their signatures.
+KERNELS: list = []
+
+
+def kernel(function):
+    """``function`` compiled (and cached) as a kernel that counts no references: it must
+    allocate no array, return none, and take no Generator (see the module docstring)."""
+    if config.DISABLE_JIT:
+        return function
+    compiled = njit(cache=True, **UNCOUNTED)(function)
+    KERNELS.append(compiled)
+    return compiled
 
 
 def _renamed(function, suffix: str):
@@ -123,7 +152,8 @@ if FAST:
         def __call__(self, *args, **kwargs):
             # Without a Python wrapper, numba's own dispatch would jump to a null entry.
             if self._python_twin is None:
-                self._python_twin = njit(cache=True)(_renamed(self.py_func, "python_entry"))
+                twin = _renamed(self.py_func, "python_entry")
+                self._python_twin = njit(cache=True, **COUNTED)(twin)
             return self._python_twin(*args, **kwargs)
 
     class InlineJitable(CPUDispatcher):

@@ -17,9 +17,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
-from usv_envs.numba_ext import borrowed, inlined
+from usv_envs.numba_ext import borrowed, inlined, kernel
 
 S0, LENGTH, X0, Y0, CHI0, KAPPA = range(6)
 SEGMENT_FIELDS = 6
@@ -109,7 +108,7 @@ def base_point(
     return seg[j, X0] + (sn - s0) / kappa, seg[j, Y0] - (c - c0) / kappa, chi, kappa, c, sn
 
 
-@njit(cache=True)
+@kernel
 def path_point(seg: np.ndarray, nseg: int, s: float) -> tuple[float, float, float, float]:
     """Position [m], tangent heading [rad] and signed curvature [1/m] at arc length s [m].
 
@@ -156,7 +155,7 @@ def offset_path_frame(
     return px, py, chi, kappa, sf, ct, st
 
 
-@njit(cache=True)
+@kernel
 def offset_path_point(
     seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float, float, float, float]:
@@ -189,7 +188,7 @@ def offset_point(
     return x + ox * c - oy * sn, y + ox * sn + oy * c
 
 
-@njit(cache=True)
+@kernel
 def _evaluate(seg, nseg, s, ox, oy, frame, out):  # pragma: no cover - compiled
     seg = borrowed(seg)  # no reference counts in the inlined laws' calls
     for k in range(s.shape[0]):
@@ -201,7 +200,7 @@ def _evaluate(seg, nseg, s, ox, oy, frame, out):  # pragma: no cover - compiled
         out[k, 4] = sf
 
 
-@njit(cache=True)
+@kernel
 def _project(seg, nseg, grid, px, py, ox, oy, frame, lo, hi):  # pragma: no cover - compiled
     """Path.project: the grid point nearest to (px, py), then four along-track Newton steps
     clipped to [lo, hi] (one call: the numpy version cost about 45 us per projection)."""
@@ -365,7 +364,7 @@ def _frame_code(frame: str) -> int:
     return 0 if frame == "earth" else 1
 
 
-@njit(cache=True)
+@kernel
 def curvature_preview(seg, nseg, theta, lookahead, out):  # pragma: no cover - compiled
     """Base-path curvature [1/m] at theta + each look-ahead distance [m].
 
@@ -377,7 +376,7 @@ def curvature_preview(seg, nseg, theta, lookahead, out):  # pragma: no cover - c
                 out[b, i, k] = curvature_at(seg[b], nseg[b], theta[b, i] + lookahead[k])
 
 
-@njit(cache=True)
+@kernel
 def speed_factor_preview(
     seg, nseg, theta, offsets, frame, lookahead, out
 ):  # pragma: no cover - compiled

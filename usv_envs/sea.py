@@ -22,10 +22,12 @@ from scipy.linalg import expm
 
 from usv_envs.numba_ext import (
     COMPILED_GENERATORS,
+    COUNTED,
     borrowed,
     draw_normals,
     generator_at,
     inlined,
+    kernel,
 )
 
 CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
@@ -161,7 +163,7 @@ def sea_advance(x, b, i, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - co
     x[b, i, j, 1] = phi[1, 0] * a + phi[1, 1] * c + sqrt_q * (chol[1, 0] * e0 + chol[1, 1] * e1)
 
 
-@njit(cache=True)
+@njit(cache=True, **COUNTED)
 def fill_standard_normal(rng, out):  # pragma: no cover - compiled
     """Fill the C-contiguous float64 array ``out`` with ``rng.standard_normal(out.shape)``.
 
@@ -209,7 +211,8 @@ def _compiled_refill(parallel: bool):
 
     if not COMPILED_GENERATORS:  # the plain fallback draws in Python (usv_envs.numba_ext)
         return refill
-    return njit(cache=True, parallel=parallel)(refill)
+    # The threaded variant keeps numba's defaults, as the other prange loops over kernels do.
+    return njit(cache=True, parallel=True, **COUNTED)(refill) if parallel else kernel(refill)
 
 
 refill_noise = _compiled_refill(False)
@@ -235,7 +238,7 @@ def simulate_sea(
     return out.reshape(n_half_steps + 1, *shape, 3)
 
 
-@njit(cache=True)
+@kernel
 def _simulate_sea(state, phi, chol, sqrt_q, noise, out):  # pragma: no cover - compiled
     """state (1, n, 3, 2) advanced over the half steps of noise (K, n, 3, 2) into out."""
     # Borrowed: no reference counts in the inlined law's calls.

@@ -27,6 +27,7 @@ from usv_envs.layout import (
     size_function,
     views_function,
 )
+from usv_envs.numba_ext import COUNTED
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import TABLE_FIELDS
 
@@ -124,10 +125,11 @@ def pack_params(
     )
 
 
-@njit(cache=True)
+@njit(cache=True, **COUNTED)
 def unpack_params(a):  # pragma: no cover - compiled
     """(plant, model, gains, sea) records from a :func:`pack_params` array (the sea's arrays
-    are views of it, borrowed: the caller owns it for the whole call)."""
+    are views of it, borrowed: the caller owns it for the whole call). It counts references:
+    a call from Python gets the arrays back."""
     plant = _read_vessel(a, 0)
     model = _read_vessel(a, _MODEL_AT)
     gains = _read_gains(a, _GAINS_AT)

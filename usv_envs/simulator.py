@@ -29,7 +29,7 @@ from numba import get_num_threads, njit, prange
 
 from usv_envs.closed_loop import derivative, evaluate_env, formation_errors, rotated, sea_samples
 from usv_envs.control import C, filter_start_field
-from usv_envs.numba_ext import borrowed
+from usv_envs.numba_ext import COUNTED, borrowed, kernel
 from usv_envs.observer import lumped_disturbance, observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import offset_path_tangent
@@ -59,7 +59,7 @@ _body_state = state_picker(
 )  # fmt: skip
 
 
-@njit(cache=True)
+@kernel
 def _advance_range(
     n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, nseg, active, buf, work,
     n_vessels, max_segments, lo, hi,
@@ -198,7 +198,7 @@ def _advance_range(
             noise_pos[b] += n_steps
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, **COUNTED)
 def _advance_parallel(n_chunks, n_envs, *args):  # pragma: no cover - compiled
     """:func:`_advance_range` of every env on numba's threads in ``n_chunks`` chunks of envs
     (usv_envs.threads); ``args`` are its arguments before lo and hi.

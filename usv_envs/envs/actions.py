@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from usv_envs.numba_ext import kernel
 
 
-@njit(cache=True)
+@kernel
 def finite_then_clip(a, limit: float) -> bool:  # pragma: no cover - compiled
     """If every entry of the float64 array ``a`` is finite, clip it to [-limit, limit] in
     place and return True; otherwise leave it untouched and return False."""
@@ -21,7 +21,7 @@ def finite_then_clip(a, limit: float) -> bool:  # pragma: no cover - compiled
     return True
 
 
-@njit(cache=True)
+@kernel
 def record_actions(action, scale, last_action, tau, change):  # pragma: no cover - compiled
     """For (B, N, 2) finite actions, clipped to [-1, 1]: tau = action * scale [N, N m],
     change = action - last_action, then last_action = action."""
@@ -34,7 +34,7 @@ def record_actions(action, scale, last_action, tau, change):  # pragma: no cover
                 last_action[b, i, j] = a
 
 
-@njit(cache=True)
+@kernel
 def energy_rate_since(energy, energy_prev, inv_period, out):  # pragma: no cover - compiled
     """out = (energy - energy_prev) * inv_period [1], then energy_prev = energy; (B, N)."""
     for b in range(energy.shape[0]):

@@ -25,7 +25,7 @@ from usv_envs.envs.term_kernels import (
 )
 from usv_envs.envs.terms import OBSERVATIONS, OPTIONS, REWARDS, TERMINATIONS
 from usv_envs.layout import generated_function
-from usv_envs.numba_ext import borrowed
+from usv_envs.numba_ext import COUNTED, UNCOUNTED, borrowed
 from usv_envs.threads import THREAD_CHUNKS, chunk_bounds
 
 _S_OBS_LIMIT = SCALE_INDEX["obs_limit"]
@@ -51,7 +51,10 @@ def _call(kind: str, r: int, row, last: str) -> str:
 
 def _jitable(name: str, lines: list[str], namespace: dict):
     source = "\n".join(lines) + "\n"
-    return register_jitable(generated_function(name, source, namespace))
+    # inline="never" (numba's default) keeps the decorator form when UNCOUNTED is empty.
+    return register_jitable(inline="never", **UNCOUNTED)(
+        generated_function(name, source, namespace)
+    )
 
 
 def _observation_lines(namespace: dict) -> list[str]:
@@ -151,13 +154,15 @@ def _batch_writer():
 _features_of_envs = _batch_writer()
 # What the generated functions call, in order: part of compute_features' closure, so that
 # numba's disk cache (keyed by a function's code and closure) keeps one compilation per table.
-_TABLE_KEY = tuple(
-    (row.kernel.__name__, getattr(row, "option", ""))
+# One string: a tuple of strings is a value compiled code builds, counts references of and
+# frees at every call (a third of compute_features' own code).
+_TABLE_KEY = " ".join(
+    f"{row.kernel.__name__}:{getattr(row, 'option', '')}"
     for row in (*OBSERVATIONS, *REWARDS, *TERMINATIONS)
 )
 
 
-def _compiled_features(table_key: tuple):
+def _compiled_features(table_key: str):
     def compute_features(state, actions, constants, outputs, lo, hi):  # pragma: no cover
         """Features of envs lo .. hi - 1 of the batch, into ``outputs`` = (obs (B, N, D)
         float32, terms (B, N, T + 1) (last column: total), reason (B,), vessel (B,)). The
@@ -190,13 +195,13 @@ def _compiled_features(table_key: tuple):
             observe_dist, residual,
         )  # fmt: skip
 
-    return njit(cache=True)(compute_features)
+    return njit(cache=True, **COUNTED)(compute_features)
 
 
 compute_features = _compiled_features(_TABLE_KEY)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, **COUNTED)
 def compute_features_parallel(state, actions, constants, outputs):  # pragma: no cover
     """:func:`compute_features` of every env on numba's threads, over chunks of envs
     (usv_envs.threads): the same numbers, for the threaded vector env (where the serial

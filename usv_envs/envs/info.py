@@ -10,11 +10,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from usv_envs.control import C
 from usv_envs.envs.features import REWARD_TERMS
-from usv_envs.numba_ext import borrowed
+from usv_envs.numba_ext import borrowed, kernel
 from usv_envs.sim_state import N_RECORD
 
 # Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.
@@ -41,7 +40,7 @@ INFO_VECTOR_SLICES = (
 _XE, _YE, _PSIT, _FX, _FY = C["x_e"], C["y_e"], C["psi_t"], C["form_x"], C["form_y"]
 
 
-@njit(cache=True)
+@kernel
 def gather_info(
     time, ctrl, nu, energy, record, terms, n_terms, out, out_vec
 ):  # pragma: no cover - compiled

@@ -17,13 +17,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.features_kernel import compute_features
 from usv_envs.envs.info import gather_info
 from usv_envs.layout import Block, size_function, views_function
-from usv_envs.numba_ext import borrowed_block, inline_jitable
+from usv_envs.numba_ext import borrowed_block, inline_jitable, kernel
 from usv_envs.sim_state import state_picker, state_views
 from usv_envs.simulator import _advance_range
 from usv_envs.threads import chunk_bounds
@@ -142,7 +141,7 @@ def _refusal(action, noise_pos, noise_end, active, n_steps):  # pragma: no cover
     return STEP_DONE
 
 
-@njit(cache=True)
+@kernel
 def env_step(
     action,
     noise,
