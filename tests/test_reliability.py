@@ -142,30 +142,6 @@ def test_serial_and_threaded_kernels_share_a_cold_cache_across_processes(tmp_pat
     assert compiled[2:] == [[], []], f"compiled with a warm cache: {compiled[2:]}"
 
 
-def test_borrowed_arrays_share_data_and_keep_writes_in_threaded_loops():
-    """The kernels pass their arrays borrowed (no reference counts). A borrowed view is the
-    same memory, and writes through it survive numba's parallel loops when the view is an
-    argument of the parallel function (how simulator.py uses it)."""
-    from numba import njit, prange
-
-    from usv_envs.numba_ext import borrowed
-
-    @njit(parallel=True)
-    def add(a, c):
-        for b in prange(a.shape[0]):
-            a[b] += 5
-            c[b, 1] = c[b, 0] * 2.0
-
-    @njit
-    def entry(a, c):
-        add(borrowed(a), borrowed(c))
-        return borrowed(c)[2, 1]
-
-    a, c = np.zeros(8, np.int64), np.arange(16.0).reshape(8, 2)
-    assert entry(a, c) == 8.0
-    assert list(a) == [5] * 8 and list(c[:, 1]) == list(2.0 * c[:, 0])
-
-
 def test_borrowed_block_is_the_reshaped_slice_compiled_and_in_python():
     """borrowed_block builds its compiled view from the data pointer: the same entries,
     shape and C strides as the Python slice-and-reshape, and writes land in the buffer."""

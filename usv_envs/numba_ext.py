@@ -1,15 +1,13 @@
 """Everything of usv_envs that reaches into numba's internals, with a plain fallback.
 
-Two speed-ups depend on how numba lays out arrays and Generators in compiled code, and three
-compile-time savings on how it builds and links compiled functions:
+Speed-ups that depend on how numba lays out arrays and Generators in compiled code, and
+compile-time savings that depend on how it builds, links and counts references in compiled
+functions:
 
-- ``borrowed(a)`` and ``borrowed_block(buf, offset, shape)``: arrays without a reference
-  count, for compiled hot loops. numba counts references to every array value it binds: each
-  view (``seg[b]``) and each argument of an inlined function costs an atomic increment and
-  decrement. In the closed-loop kernel these pairs took a third of the time (measured with
-  perf: NRT_incref/NRT_decref). A borrowed array has no meminfo, so those calls return at
-  once. It must not outlive the array it was made from; the kernels use it only inside the
-  call that received the owner.
+- ``borrowed_block(buf, offset, shape)``: a C-contiguous view of a flat buffer, built from
+  its data pointer, without numba's slice and reshape (and without a reference count: it
+  must not outlive the buffer, and the kernels use it only inside the call that received
+  the buffer).
 - ``generator_at(row)``: a numpy Generator rebuilt in compiled code from the addresses of its
   bit generator. Passing an ``np.random.Generator`` to a compiled function costs about 6.5 us
   per call: numba reads the bit generator's ctypes interface and casts its three function
@@ -32,17 +30,18 @@ compile-time savings on how it builds and links compiled functions:
   calls the function as it is.
 - ``@kernel`` (and the laws, and the generated features code): compiled without numba's
   reference counting (its ``_nrt`` option off). numba counts a reference for each array a
-  function binds, packs into a tuple, passes or lets go: instructions for every field of
-  every array of every tuple. In the kernels of one env step that bookkeeping was a third of
-  the LLVM IR built on a cold start (98 k lines, 65 k without it). A kernel therefore only
+  function binds, packs into a tuple, passes or lets go: at run time a call each (an atomic
+  increment or decrement for an array that owns a reference), and on a cold start
+  instructions for every field of every array of every tuple, a third of the LLVM IR of one
+  env step's kernels (98 k lines, 65 k without it). A kernel therefore only
   reads and writes arrays it is given: it allocates none, returns no array (numba could not
   hand one to Python without a reference), and takes no Generator from Python (numba counts
   a reference to unbox one). ``tests/test_reliability.py`` checks the signatures of every
   kernel. Without reference counts nothing frees what a kernel does not own, and the
   arrays it is given stay owned by its caller for the whole call.
 
-The **plain fallback** uses none of numba's internals: ``borrowed`` is the array itself,
-``borrowed_block`` a slice reshaped, ``@inlined`` and ``@kernel`` plain ``njit(cache=True)``
+The **plain fallback** uses none of numba's internals: ``borrowed_block`` is a slice
+reshaped, ``@inlined`` and ``@kernel`` plain ``njit(cache=True)``
 (which counts references), ``@inline_jitable`` numba's
 ``register_jitable(inline="always")``, and the sea
 noise is drawn in Python by numpy (:data:`COMPILED_GENERATORS` is False). It gives the same
@@ -118,7 +117,7 @@ KERNELS: list = []
 
 def kernel(function):
     """``function`` compiled (and cached) as a kernel that counts no references: it must
-    allocate no array, return none, and take no Generator (see the module docstring)."""
+    allocate no array, return no array, and take no Generator (see the module docstring)."""
     if config.DISABLE_JIT:
         return function
     compiled = njit(cache=True, **UNCOUNTED)(function)
@@ -194,10 +193,6 @@ def inline_jitable(function):
     return InlineJitable(py_func=function, locals={}, targetoptions=options)
 
 
-def _identity(arr):
-    return arr
-
-
 def borrowed_block(buf, offset, shape):
     """``buf[offset : offset + prod(shape)]`` (a flat C-contiguous array) seen as a
     C-contiguous array of ``shape``.
@@ -255,23 +250,6 @@ if FAST:
     from numba.core import cgutils, types
     from numba.extending import intrinsic, lower_builtin, type_callable
     from numba.np.arrayobj import populate_array
-
-    @intrinsic
-    def _compiled_borrowed(typingctx, arr):  # pragma: no cover - compiled
-        """A view of ``arr`` (same data, shape, strides and type) that owns no reference."""
-        sig = arr(arr)
-
-        def codegen(context, builder, signature, args):
-            [aryty] = signature.args
-            src = context.make_array(aryty)(context, builder, value=args[0])
-            dst = context.make_array(aryty)(context, builder)
-            for name in ("nitems", "itemsize", "data", "shape", "strides"):
-                setattr(dst, name, getattr(src, name))
-            dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
-            dst.parent = cgutils.get_null_value(dst.parent.type)
-            return dst._getvalue()
-
-        return sig, codegen
 
     @type_callable(borrowed_block)
     def _type_borrowed_block(context):  # pragma: no cover - compiled
@@ -346,11 +324,9 @@ if FAST:
 
         return sig, codegen
 
-    borrowed = _compiled_borrowed
     generator_at = _compiled_generator_at
     draw_normals = _compiled_draw_normals
 else:
-    borrowed = _identity if config.DISABLE_JIT else register_jitable(_identity)
     if not config.DISABLE_JIT:
         register_jitable(borrowed_block)
     generator_at = _python_generator_at

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from usv_envs.numba_ext import borrowed, inlined, kernel
+from usv_envs.numba_ext import inlined, kernel
 
 S0, LENGTH, X0, Y0, CHI0, KAPPA = range(6)
 SEGMENT_FIELDS = 6
@@ -190,7 +190,6 @@ def offset_point(
 
 @kernel
 def _evaluate(seg, nseg, s, ox, oy, frame, out):  # pragma: no cover - compiled
-    seg = borrowed(seg)  # no reference counts in the inlined laws' calls
     for k in range(s.shape[0]):
         x, y, chi, kappa, sf = offset_path_point(seg, nseg, s[k], ox, oy, frame)
         out[k, 0] = x
@@ -204,7 +203,6 @@ def _evaluate(seg, nseg, s, ox, oy, frame, out):  # pragma: no cover - compiled
 def _project(seg, nseg, grid, px, py, ox, oy, frame, lo, hi):  # pragma: no cover - compiled
     """Path.project: the grid point nearest to (px, py), then four along-track Newton steps
     clipped to [lo, hi] (one call: the numpy version cost about 45 us per projection)."""
-    seg = borrowed(seg)  # no reference counts in the inlined laws' calls
     best, best_d2 = 0, np.inf
     for k in range(grid.shape[0]):
         x, y, _, _, _ = offset_path_point(seg, nseg, grid[k], ox, oy, frame)

@@ -23,7 +23,6 @@ from scipy.linalg import expm
 from usv_envs.numba_ext import (
     COMPILED_GENERATORS,
     COUNTED,
-    borrowed,
     draw_normals,
     generator_at,
     inlined,
@@ -241,8 +240,6 @@ def simulate_sea(
 @kernel
 def _simulate_sea(state, phi, chol, sqrt_q, noise, out):  # pragma: no cover - compiled
     """state (1, n, 3, 2) advanced over the half steps of noise (K, n, 3, 2) into out."""
-    # Borrowed: no reference counts in the inlined law's calls.
-    state, phi, chol = borrowed(state), borrowed(phi), borrowed(chol)
     for n in range(state.shape[1]):
         for j in range(3):
             out[0, n, j] = state[0, n, j, 1]

@@ -29,7 +29,7 @@ from numba import get_num_threads, njit, prange
 
 from usv_envs.closed_loop import derivative, evaluate_env, formation_errors, rotated, sea_samples
 from usv_envs.control import C, filter_start_field
-from usv_envs.numba_ext import COUNTED, borrowed, kernel
+from usv_envs.numba_ext import COUNTED, kernel
 from usv_envs.observer import lumped_disturbance, observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import offset_path_tangent
@@ -68,21 +68,15 @@ def _advance_range(
     call: the packed parameters, and the state and scratch buffers whole (numba types and
     unboxes every array argument, about 60 ns apiece; the views are cut here).
 
-    The arrays are borrowed (usv_envs.numba_ext) here, in the function that binds them: the
-    inlined laws bind them thousands of times per call, and an atomic reference count per
-    binding took a third of the time; numba folds the counts of an array whose meminfo it
-    knows is null, but not of one borrowed by a caller. It is one long function on purpose:
-    split into inlined helpers that take the arrays as arguments, the same arithmetic ran
-    12 % slower at 1024 envs.
+    It is one long function on purpose: split into inlined helpers that take the arrays as
+    arguments, the same arithmetic ran 12 % slower at 1024 envs.
     """
     plant, model, g, sea_p = unpack_params(params)
     n_envs = nseg.shape[0]
-    state = state_views(borrowed(buf), n_envs, n_vessels, max_segments)
+    state = state_views(buf, n_envs, n_vessels, max_segments)
     (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
      seg, offsets) = _body_state(state)  # fmt: skip
-    work_y, work_k, work_te = work_views(borrowed(work), n_envs)
-    tau_offset, noise, noise_pos = borrowed(tau_offset), borrowed(noise), borrowed(noise_pos)
-    nseg, active = borrowed(nseg), borrowed(active)
+    work_y, work_k, work_te = work_views(work, n_envs)
     n = st_eta.shape[1]
     frame = g.offset_frame
     # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).

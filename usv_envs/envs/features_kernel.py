@@ -19,13 +19,12 @@ from numba.extending import register_jitable
 from usv_envs.envs.term_kernels import (
     ENV_INPUTS,
     INPUTS,
-    SCALAR_INPUTS,
     SCALE_INDEX,
     formation_cost,
 )
 from usv_envs.envs.terms import OBSERVATIONS, OPTIONS, REWARDS, TERMINATIONS
 from usv_envs.layout import generated_function
-from usv_envs.numba_ext import COUNTED, UNCOUNTED, borrowed
+from usv_envs.numba_ext import COUNTED, UNCOUNTED
 from usv_envs.threads import THREAD_CHUNKS, chunk_bounds
 
 _S_OBS_LIMIT = SCALE_INDEX["obs_limit"]
@@ -103,7 +102,7 @@ def _batch_writer():
     observation rows into ``obs[b, i]`` and reward rows into ``terms[b, i]`` (with their
     sum last). One call per batch: a call per vessel, with these arguments, cost more than
     the rows."""
-    namespace = {"math": math, "formation_cost": formation_cost, "borrowed": borrowed}
+    namespace = {"math": math, "formation_cost": formation_cost}
     params = "inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, weights"
     head = f"def features_of_envs({params}, {', '.join(_FLAGS)}):"
     env_lines = [
@@ -135,14 +134,9 @@ def _batch_writer():
         "        total += t[m]",
         "    t[n_terms] = total",
     ]
-    # Borrowed here, in the function that binds them: numba's reference counts on arrays
-    # whose meminfo is known to be null fold away; passed in from the caller, they do not.
-    arrays = [name for name in INPUTS if name not in SCALAR_INPUTS]
-    arrays += ["seg", "nseg", "obs", "terms", "reason", "vessel", "weights"]
     lines = [
         head,
         f"    {', '.join(INPUTS)} = inputs",
-        *(f"    {name} = borrowed({name})" for name in arrays),
         "    n = eta.shape[1]",
         "    n_terms = terms.shape[2] - 1",
         "    for b in range(lo, hi):",
@@ -184,7 +178,7 @@ def _compiled_features(table_key: str):
         n = eta.shape[1]
         cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
         sin_psi = np.empty(n)
-        # In term_kernels.INPUTS order; the generated function borrows the arrays.
+        # In term_kernels.INPUTS order.
         inputs = (
             eta, nu, mu, ctrl, theta, offsets, lookahead, last_action, energy_rate,
             action_change, limits, scales, cos_psi, sin_psi, corridor, frame,

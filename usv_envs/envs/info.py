@@ -13,7 +13,7 @@ import numpy as np
 
 from usv_envs.control import C
 from usv_envs.envs.features import REWARD_TERMS
-from usv_envs.numba_ext import borrowed, kernel
+from usv_envs.numba_ext import kernel
 from usv_envs.sim_state import N_RECORD
 
 # Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.
@@ -47,13 +47,6 @@ def gather_info(
     """out (B, N, len(INFO_SCALARS) + n_terms): the scalars, then the first n_terms columns
     of terms (B, N, T) (n_terms = 0 at reset, when there are no rewards yet); out_vec
     (B, N, N_RECORD + 2): the records, then the reference input."""
-    time, ctrl, nu, energy = borrowed(time), borrowed(ctrl), borrowed(nu), borrowed(energy)
-    record, terms, out, out_vec = (
-        borrowed(record),
-        borrowed(terms),
-        borrowed(out),
-        borrowed(out_vec),
-    )
     k0 = len(INFO_SCALARS)
     n_rec = record.shape[2]
     for b in range(ctrl.shape[0]):

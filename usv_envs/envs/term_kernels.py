@@ -109,7 +109,6 @@ INPUTS = (
     "frame",  # offset frame code
     "lim",  # observation clip
 )
-SCALAR_INPUTS = ("corridor", "frame", "lim")  # the others are arrays
 ENV_INPUTS = (
     "seg_b",  # env b's path segment table
     "nseg_b",  # its number of segments
