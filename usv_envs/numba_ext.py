@@ -33,17 +33,16 @@ functions:
   function binds, packs into a tuple, passes or lets go: at run time a call each (an atomic
   increment or decrement for an array that owns a reference), and on a cold start
   instructions for every field of every array of every tuple, a third of the LLVM IR of one
-  env step's kernels (98 k lines, 65 k without it). A kernel therefore only
-  reads and writes arrays it is given: it allocates none, returns no array (numba could not
-  hand one to Python without a reference), and takes no Generator from Python (numba counts
-  a reference to unbox one). ``tests/test_reliability.py`` checks the signatures of every
-  kernel. Without reference counts nothing frees what a kernel does not own, and the
-  arrays it is given stay owned by its caller for the whole call.
+  env step's kernels (98 k lines, 65 k without it). A kernel therefore only reads and
+  writes arrays it is given: it allocates none, returns no array (numba could not hand one
+  to Python without a reference), and takes no Generator from Python (numba counts a
+  reference to unbox one). ``tests/test_reliability.py`` checks the signatures of every
+  kernel. Without reference counts nothing frees what a kernel does not own, and the arrays
+  it is given stay owned by its caller for the whole call.
 
 The **plain fallback** uses none of numba's internals: ``borrowed_block`` is a slice
-reshaped, ``@inlined`` and ``@kernel`` plain ``njit(cache=True)``
-(which counts references), ``@inline_jitable`` numba's
-``register_jitable(inline="always")``, and the sea
+reshaped, ``@inlined`` and ``@kernel`` plain ``njit(cache=True)`` (which counts
+references), ``@inline_jitable`` numba's ``register_jitable(inline="always")``, and the sea
 noise is drawn in Python by numpy (:data:`COMPILED_GENERATORS` is False). It gives the same
 numbers, more slowly. It is used when ``USV_ENVS_PLAIN_NUMBA=1`` is set before ``usv_envs``
 is imported, when the internals this module needs are missing from the installed numba, and

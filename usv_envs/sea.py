@@ -210,7 +210,7 @@ def _compiled_refill(parallel: bool):
 
     if not COMPILED_GENERATORS:  # the plain fallback draws in Python (usv_envs.numba_ext)
         return refill
-    # The threaded variant keeps numba's defaults, as the other prange loops over kernels do.
+    # The threaded variant counts references, as the other prange loops over kernels do.
     return njit(cache=True, parallel=True, **COUNTED)(refill) if parallel else kernel(refill)
 
 
