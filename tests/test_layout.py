@@ -71,7 +71,8 @@ def test_packed_parameters_read_back_as_the_records():
         np.array([1.0, 2.0, 3.0]),
         np.array([-1.0, 0.0, 1.0]),
     )
-    p, m, g, s = unpack_params(pack_params(plant, model, gains, sea))
+    packed = pack_params(plant, model, gains, sea)  # the sea's arrays are views of it
+    p, m, g, s = unpack_params(packed)
     assert p == plant and m == model
     assert g == gains and isinstance(g.observer, bool) and isinstance(g.rd_source, int)
     assert s.enabled is True

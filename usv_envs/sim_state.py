@@ -13,7 +13,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from usv_envs.control import N_CTRL
 from usv_envs.layout import (
@@ -27,7 +26,7 @@ from usv_envs.layout import (
     size_function,
     views_function,
 )
-from usv_envs.numba_ext import COUNTED
+from usv_envs.numba_ext import inlined
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import TABLE_FIELDS
 
@@ -125,11 +124,14 @@ def pack_params(
     )
 
 
-@njit(cache=True, **COUNTED)
+@inlined
 def unpack_params(a):  # pragma: no cover - compiled
     """(plant, model, gains, sea) records from a :func:`pack_params` array (the sea's arrays
-    are views of it, borrowed: the caller owns it for the whole call). It counts references:
-    a call from Python gets the arrays back."""
+    are views of it, borrowed: the caller keeps ``a`` alive while it uses them).
+
+    A law (``numba_ext.inlined``), not a kernel: only the physics kernel calls it. As a
+    kernel, each cold start also built the Python wrapper that boxes the four records, which
+    only the tests use; they now call its wrapped twin, compiled on first use."""
     plant = _read_vessel(a, 0)
     model = _read_vessel(a, _MODEL_AT)
     gains = _read_gains(a, _GAINS_AT)

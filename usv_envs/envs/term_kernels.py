@@ -12,6 +12,9 @@ says whether the vessel meets its condition.
 The rows are inlined by numba (``inline="always"``), not compiled on their own and inlined
 by LLVM as the physics laws are (``usv_envs.numba_ext.inlined``): inlined by LLVM, the
 observation loops compiled to AVX-512 vector code, and a single-env step ran 25-35 % slower.
+Their scalar helpers (:func:`clipped`, :func:`cost`) are laws: numba's copy of each at
+their 31 call sites, each with its branches, made a third of the features kernel's compile
+time.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from usv_envs.control import C
+from usv_envs.numba_ext import inlined
 from usv_envs.paths import curvature_at, offset_speed_factor
 
 # Normalisation scales; path and formation errors use the error_obs_scale option (E).
@@ -118,14 +122,14 @@ ENV_INPUTS = (
 )
 
 
-@njit(cache=True, inline="always")
+@inlined
 def clipped(x: float, limit: float) -> float:
     if x != x:  # NaN
         return 0.0
     return min(max(x, -limit), limit)
 
 
-@njit(cache=True, inline="always")
+@inlined
 def cost(x: float, scale: float, clip: float) -> float:
     a = abs(x) / scale
     if a != a:
