@@ -98,18 +98,14 @@ COMPILED_GENERATORS = FAST
 
 # The jit options of compiled code that counts no references (see the module docstring), and
 # of code that does. Every compiled function of the package sets one: a function that sets
-# neither is compiled with the setting of whichever caller compiles it first.
-UNCOUNTED = {"_nrt": False} if FAST else {}
-COUNTED = {"_nrt": True} if FAST else {}
+# neither is compiled with the setting of whichever caller compiles it first. Neither builds
+# numba's C wrapper (for C callers and first-class function values, which the package has
+# none of): a cold start built one for each of its compiled functions.
+UNCOUNTED = {"_nrt": False, "no_cfunc_wrapper": True} if FAST else {}
+COUNTED = {"_nrt": True, "no_cfunc_wrapper": True} if FAST else {}
 # The options of an inlined law: LLVM inlines it (forceinline), and it has no entry for Python
 # or C callers (the wrappers are what they would call).
-_INLINED_OPTIONS = {
-    "nopython": True,
-    "forceinline": True,
-    "no_cpython_wrapper": True,
-    "no_cfunc_wrapper": True,
-    **UNCOUNTED,
-}
+_INLINED_OPTIONS = {"nopython": True, "forceinline": True, "no_cpython_wrapper": True, **UNCOUNTED}
 # Every @kernel, for the test of their signatures.
 KERNELS: list = []
 
