@@ -155,7 +155,7 @@ def offset_path_frame(
     return px, py, chi, kappa, sf, ct, st
 
 
-@kernel
+@inlined
 def offset_path_point(
     seg: np.ndarray, nseg: int, s: float, ox: float, oy: float, frame: int
 ) -> tuple[float, float, float, float, float]:
