@@ -250,7 +250,8 @@ def test_kernels_that_count_no_references_return_and_take_nothing_counted():
 
 def test_every_compiled_function_sets_whether_it_counts_references():
     """numba compiles a function that leaves reference counting unset with the setting of its
-    first compiled caller: which one that is would depend on the order of calls."""
+    first compiled caller: which one that is would depend on the order of calls. None builds
+    numba's C wrapper (nothing calls one)."""
     import gc
 
     from numba.core.registry import CPUDispatcher
@@ -274,6 +275,8 @@ def test_every_compiled_function_sets_whether_it_counts_references():
     assert len(ours) > 20
     unset = [d.py_func.__qualname__ for d in ours if "_nrt" not in d.targetoptions]
     assert unset == []
+    wrapped = [d.py_func.__qualname__ for d in ours if not d.targetoptions.get("no_cfunc_wrapper")]
+    assert wrapped == []
 
 
 NRT_SCRIPT = """
