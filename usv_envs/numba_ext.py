@@ -99,8 +99,8 @@ COMPILED_GENERATORS = FAST
 # The jit options of compiled code that counts no references (see the module docstring), and
 # of code that does. Every compiled function of the package sets one: a function that sets
 # neither is compiled with the setting of whichever caller compiles it first. Neither builds
-# numba's C wrapper (for C callers and first-class function values, which the package has
-# none of): a cold start built one for each of its compiled functions.
+# numba's C wrapper, the entry for C callers and first-class function values, which the
+# package has none of (numba builds one for every compiled function unless told not to).
 UNCOUNTED = {"_nrt": False, "no_cfunc_wrapper": True} if FAST else {}
 COUNTED = {"_nrt": True, "no_cfunc_wrapper": True} if FAST else {}
 # The options of an inlined law: LLVM inlines it (forceinline), and it has no entry for Python

@@ -129,9 +129,9 @@ def unpack_params(a):  # pragma: no cover - compiled
     """(plant, model, gains, sea) records from a :func:`pack_params` array (the sea's arrays
     are views of it, borrowed: the caller keeps ``a`` alive while it uses them).
 
-    A law (``numba_ext.inlined``), not a kernel: only the physics kernel calls it. As a
-    kernel, each cold start also built the Python wrapper that boxes the four records, which
-    only the tests use; they now call its wrapped twin, compiled on first use."""
+    A law (``numba_ext.inlined``), not a kernel: only the physics kernel calls it, and a
+    kernel would build, at every cold start, a Python wrapper that boxes the four records.
+    A Python caller (the tests) gets its wrapped twin, compiled on first use."""
     plant = _read_vessel(a, 0)
     model = _read_vessel(a, _MODEL_AT)
     gains = _read_gains(a, _GAINS_AT)
