@@ -29,7 +29,7 @@ from numba import get_num_threads, njit, prange
 
 from usv_envs.closed_loop import derivative, evaluate_env, formation_errors, rotated, sea_samples
 from usv_envs.control import C, filter_start_field
-from usv_envs.numba_ext import COUNTED, kernel
+from usv_envs.numba_ext import COUNTED, inlined, kernel
 from usv_envs.observer import lumped_disturbance, observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import offset_path_tangent
@@ -59,6 +59,56 @@ _body_state = state_picker(
 )  # fmt: skip
 
 
+@inlined
+def _rk4_stages(
+    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg_b, ox, oy, b, i, tau_u, tau_r
+):  # pragma: no cover - compiled
+    """The stage derivatives k[0..3] of classical RK4 for vessel i of env b, from y0
+    (N_DYN) under the held input (tau_u, tau_r) [N, N m]; yt is scratch.
+
+    Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the sea sample at
+    t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of te). Stage 0 is at the current state,
+    whose geometry the last controller evaluation left in kin (no trigonometry); the others
+    turn cos/sin(psi) by their heading increment and evaluate the offset path
+    (ox, oy [m]) at their theta.
+    """
+    for stage in range(4):
+        if stage == 0:
+            for j in range(N_DYN):
+                yt[j] = y0[j]
+            cp, sp = kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
+            x_d, y_d = kin[b, i, _X_D], kin[b, i, _Y_D]
+            cd, sd = kin[b, i, _COS_CHI_D], kin[b, i, _SIN_CHI_D]
+            sf = kin[b, i, _SPEED_FACTOR]
+        else:
+            c = 0.5 * dt if stage < 3 else dt
+            for j in range(N_DYN):
+                yt[j] = y0[j] + c * k[stage - 1, j]
+            cp, sp = rotated(kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], c * k[stage - 1, 2], yt[2])
+            x_d, y_d, cd, sd, sf = offset_path_tangent(seg_b, nseg_b, yt[9], ox, oy, g.offset_frame)
+        row = (stage + 1) // 2
+        derivative(
+            plant, model, g, yt, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r,
+            te[row, 0], te[row, 1], te[row, 2], k, stage,
+        )  # fmt: skip
+
+
+@inlined
+def _record_step(model, g, record, b, i, y0, k, te, tau_u, tau_r):  # pragma: no cover - compiled
+    """The records of vessel i of env b for a physics step from y0 with stage derivatives k:
+    the applied input, the lumped disturbance the nominal model sees, the observer's
+    estimate of it and the sea forces at the step start (sim_state.RECORD_FIELDS)."""
+    record[b, i, _TAU_U] = tau_u
+    record[b, i, _TAU_R] = tau_r
+    u, v, r = y0[3], y0[4], y0[5]
+    l0, l1, l2 = lumped_disturbance(model, u, v, r, k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r)
+    e0, e1, e2 = observer_estimate(model, g, y0[6], y0[7], y0[8], u, v, r)
+    record[b, i, _LUMPED], record[b, i, _LUMPED + 1], record[b, i, _LUMPED + 2] = l0, l1, l2
+    record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = e0, e1, e2
+    for j in range(3):
+        record[b, i, _EXT + j] = te[0, j]
+
+
 @kernel
 def _advance_range(
     n_steps, dt, params, use_reference, tau_offset, noise, noise_pos, nseg, active, buf, work,
@@ -68,8 +118,8 @@ def _advance_range(
     call: the packed parameters, and the state and scratch buffers whole (numba types and
     unboxes every array argument, about 60 ns apiece; the views are cut here).
 
-    It is one long function on purpose: split into inlined helpers that take the arrays as
-    arguments, the same arithmetic ran 12 % slower at 1024 envs.
+    Its helpers are laws (``numba_ext.inlined``): LLVM inlines them, so passing them the
+    arrays costs nothing at run time.
     """
     plant, model, g, sea_p = unpack_params(params)
     n_envs = nseg.shape[0]
@@ -78,7 +128,6 @@ def _advance_range(
      seg, offsets) = _body_state(state)  # fmt: skip
     work_y, work_k, work_te = work_views(work, n_envs)
     n = st_eta.shape[1]
-    frame = g.offset_frame
     # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
     views = (st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin)
     for b in range(lo, hi):
@@ -115,67 +164,12 @@ def _advance_range(
                 y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[9] = st_theta[b, i]
-                # Classical RK4; stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2,
-                # 1) and sees the sea sample at t, t + dt/2, t + dt/2, t + dt. Stage 0 is
-                # at the current state, whose geometry the last controller evaluation left
-                # in kin.
-                for stage in range(4):
-                    if stage == 0:
-                        for j in range(N_DYN):
-                            yt[j] = y0[j]
-                        cp, sp = kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
-                        x_d, y_d = kin[b, i, _X_D], kin[b, i, _Y_D]
-                        cd, sd = kin[b, i, _COS_CHI_D], kin[b, i, _SIN_CHI_D]
-                        sf = kin[b, i, _SPEED_FACTOR]
-                    else:
-                        c = 0.5 * dt if stage < 3 else dt
-                        for j in range(N_DYN):
-                            yt[j] = y0[j] + c * k[stage - 1, j]
-                        cp, sp = rotated(
-                            kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], c * k[stage - 1, 2], yt[2]
-                        )
-                        x_d, y_d, cd, sd, sf = offset_path_tangent(
-                            seg_b, nseg[b], yt[9], ox, oy, frame
-                        )
-                    row = (stage + 1) // 2
-                    derivative(
-                        plant,
-                        model,
-                        g,
-                        yt,
-                        cp,
-                        sp,
-                        x_d,
-                        y_d,
-                        cd,
-                        sd,
-                        sf,
-                        tau_u,
-                        tau_r,
-                        te[row, 0],
-                        te[row, 1],
-                        te[row, 2],
-                        k,
-                        stage,
-                    )
+                _rk4_stages(
+                    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg[b], ox, oy, b, i, tau_u,
+                    tau_r,
+                )  # fmt: skip
                 if last:  # records of the call's last physics step, at its start
-                    record[b, i, _TAU_U] = tau_u
-                    record[b, i, _TAU_R] = tau_r
-                    l0, l1, l2 = lumped_disturbance(
-                        model, y0[3], y0[4], y0[5], k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r
-                    )
-                    record[b, i, _LUMPED], record[b, i, _LUMPED + 1] = l0, l1
-                    record[b, i, _LUMPED + 2] = l2
-                    e0, e1, e2 = observer_estimate(
-                        model, g, y0[6], y0[7], y0[8], y0[3], y0[4], y0[5]
-                    )
-                    record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = (
-                        e0,
-                        e1,
-                        e2,
-                    )
-                    for j in range(3):
-                        record[b, i, _EXT + j] = te[0, j]
+                    _record_step(model, g, record, b, i, y0, k, te, tau_u, tau_r)
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
