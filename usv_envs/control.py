@@ -103,34 +103,11 @@ def _heading_torque(m, g, u, v, r, d3, h2, psi_t, r_d, r_d_dot):
 
 @inlined
 def reference_control(
-    m: VesselParams,
-    g: ControllerParams,
-    x: float,
-    y: float,
-    psi: float,
-    u: float,
-    v: float,
-    r: float,
-    mu0: float,
-    mu1: float,
-    mu2: float,
-    filt0: float,
-    filt1: float,
-    cos_psi: float,
-    sin_psi: float,
-    x_d: float,
-    y_d: float,
-    chi_d: float,
-    cos_chi_d: float,
-    sin_chi_d: float,
-    kappa: float,
-    speed_factor: float,
-    u_d: float,
-    surge_offset: float,
-    out,
-    b: int,
-    i: int,
-) -> None:
+    m: VesselParams, g: ControllerParams, x: float, y: float, psi: float, u: float, v: float,
+    r: float, mu0: float, mu1: float, mu2: float, filt0: float, filt1: float, cos_psi: float,
+    sin_psi: float, x_d: float, y_d: float, chi_d: float, cos_chi_d: float, sin_chi_d: float,
+    kappa: float, speed_factor: float, u_d: float, surge_offset: float, out, b: int, i: int,
+) -> None:  # fmt: skip
     """Evaluate the reference controller at one vessel state; write CTRL_FIELDS into ``out``.
 
     Args:
