@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path as FsPath
 
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from training.run_files import StopRequest, saving, write_atomically
 
@@ -23,6 +23,26 @@ def save_run_state(model, out: FsPath) -> None:
     SIGINT and SIGTERM around it: see ``training.run_files.signals_held``)."""
     save_model(model, out / "model.zip")
     save_normalization(model.get_vec_normalize_env(), out / "vecnormalize.pkl")
+
+
+def saving_callbacks(
+    out: FsPath, eval_env, every: int, eval_every: int, eval_episodes: int
+) -> list[BaseCallback]:
+    """A run's checkpoints (every ``every`` calls, in ``out/checkpoints``) and its held-out
+    evaluation (every ``eval_every`` calls, ``eval_episodes`` episodes, in ``out/eval``, the
+    best model kept)."""
+    return [
+        AtomicCheckpoints(every, out / "checkpoints"),
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=eval_episodes,
+            eval_freq=eval_every,
+            callback_on_new_best=SaveBest(out / "eval" / "best_model.zip"),
+            log_path=str(out / "eval"),
+            deterministic=True,
+            verbose=0,
+        ),
+    ]
 
 
 class AtomicCheckpoints(BaseCallback):

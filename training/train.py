@@ -210,24 +210,9 @@ def train(args: argparse.Namespace) -> FsPath:
         from training.rllib_train import train_rllib
 
         return train_rllib(args, _new_run_config(args))
-    from stable_baselines3.common.callbacks import EvalCallback
+    from training.callbacks import FiniteGuard, StopOnRequest, learn_guarded, saving_callbacks
 
-    from training.callbacks import (
-        AtomicCheckpoints,
-        FiniteGuard,
-        SaveBest,
-        StopOnRequest,
-        learn_guarded,
-        save_run_state,
-    )
-
-    if args.resume is not None:
-        out = args.resume
-        run_cfg = load_run_config(out / "config.yaml", None)
-    else:
-        run_cfg = _new_run_config(args)
-        out = args.out or FsPath("runs") / f"{args.algo}_{args.action_mode}_{args.seed}"
-        prepare_new_run_dir(out, args.overwrite)
+    out, run_cfg = _open_run(args)
     algo, seed = run_cfg["algo"], int(run_cfg["seed"])
     train_env, eval_env = make_vec_envs(run_cfg, seed)
     if args.resume is not None:
@@ -236,23 +221,15 @@ def train(args: argparse.Namespace) -> FsPath:
         model = _new_model(algo, run_cfg, train_env, out, seed)
         save_yaml(out / "config.yaml", run_cfg)
     done_before = model.num_timesteps
-    command = shlex.join(["usv-envs", "train", *sys.argv[2:]]) + "\n"
-    old = (out / "command.txt").read_text() if (out / "command.txt").is_file() else ""
-    write_text_atomically(out / "command.txt", old + command)
-    per_call = train_env.num_envs
+    _append_command(out)
     guard = FiniteGuard()
-    callbacks = [
-        AtomicCheckpoints(max(args.checkpoint_freq // per_call, 1), out / "checkpoints"),
-        EvalCallback(
-            eval_env,
-            n_eval_episodes=args.eval_episodes * eval_env.num_envs,
-            eval_freq=max(args.eval_freq // per_call, 1),
-            callback_on_new_best=SaveBest(out / "eval" / "best_model.zip"),
-            log_path=str(out / "eval"),
-            deterministic=True,
-            verbose=0,
-        ),
-    ]
+    callbacks = saving_callbacks(
+        out,
+        eval_env,
+        every=max(args.checkpoint_freq // train_env.num_envs, 1),
+        eval_every=max(args.eval_freq // train_env.num_envs, 1),
+        eval_episodes=args.eval_episodes * eval_env.num_envs,
+    )
     start = time.perf_counter()
     interrupted = False
     try:
@@ -268,9 +245,46 @@ def train(args: argparse.Namespace) -> FsPath:
             )
     except KeyboardInterrupt:
         interrupted = True
-    interrupted = interrupted or stop.requested
     wall = time.perf_counter() - start
-    with signals_held() as late:  # another Ctrl-C (or SIGTERM) waits for the saves
+    interrupted = _save_run(
+        args, model, out, guard, done_before, wall, interrupted or stop.requested
+    )
+    if guard.failed:
+        raise TrainingDiverged(
+            f"stopped at {model.num_timesteps} vessel-steps: an update made the policy "
+            f"non-finite (a NaN or infinite loss); {out / 'model.zip'} holds the last finite one"
+        )
+    what = "interrupted; saved" if interrupted else "saved"
+    print(
+        f"{what} {out / 'model.zip'} after {model.num_timesteps} vessel-steps "
+        f"({wall:.0f} s this call)"
+    )
+    return out
+
+
+def _open_run(args: argparse.Namespace) -> tuple[FsPath, dict[str, Any]]:
+    """The run directory and its configuration: the resumed run's, or a new one's."""
+    if args.resume is not None:
+        return args.resume, load_run_config(args.resume / "config.yaml", None)
+    run_cfg = _new_run_config(args)
+    out = args.out or FsPath("runs") / f"{args.algo}_{args.action_mode}_{args.seed}"
+    prepare_new_run_dir(out, args.overwrite)
+    return out, run_cfg
+
+
+def _append_command(out: FsPath) -> None:
+    """Add this call's command line to the run's command.txt."""
+    command = shlex.join(["usv-envs", "train", *sys.argv[2:]]) + "\n"
+    old = (out / "command.txt").read_text() if (out / "command.txt").is_file() else ""
+    write_text_atomically(out / "command.txt", old + command)
+
+
+def _save_run(args, model, out, guard, done_before, wall: float, interrupted: bool) -> bool:
+    """Save the model and append this call to train_log.yaml, another Ctrl-C (or SIGTERM)
+    waiting until both are written; returns whether the call was interrupted."""
+    from training.callbacks import save_run_state
+
+    with signals_held() as late:
         save_run_state(model, out)
         log = {
             "timesteps": int(model.num_timesteps),
@@ -283,18 +297,7 @@ def train(args: argparse.Namespace) -> FsPath:
         if guard.failed:
             log["diverged"] = True
         save_yaml(out / "train_log.yaml", log, append=True)
-    interrupted = interrupted or bool(late)
-    if guard.failed:
-        raise TrainingDiverged(
-            f"stopped at {model.num_timesteps} vessel-steps: an update made the policy "
-            f"non-finite (a NaN or infinite loss); {out / 'model.zip'} holds the last finite one"
-        )
-    what = "interrupted; saved" if interrupted else "saved"
-    print(
-        f"{what} {out / 'model.zip'} after {model.num_timesteps} vessel-steps "
-        f"({wall:.0f} s this call)"
-    )
-    return out
+    return interrupted or bool(late)
 
 
 def _new_run_config(args: argparse.Namespace) -> dict[str, Any]:
