@@ -341,7 +341,7 @@ class FormationSim:
     @property
     def reference_tau(self) -> np.ndarray:
         """The reference controller's (saturated) input at the current state, (B, N, 2)."""
-        return self.state.ctrl[..., 0:2]
+        return self.state.ctrl[..., C["tau_u"] : C["tau_r"] + 1]  # adjacent in CTRL_FIELDS
 
 
 __all__ = [

@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from usv_envs.paths import X0, Y0
+
 COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14), (148, 103, 189))
 COLORS += ((140, 86, 75),)
 VIEW_MARGIN = 150.0  # [m] around the formation
@@ -43,7 +45,7 @@ class FormationRenderer:
         """The base path and each vessel's offset path as (K, 2) points [m], cached per path."""
         sim = env.sim
         path = sim.paths[0]
-        key = (id(path), path.n_segments, float(path.segments[0, 2]), float(path.segments[0, 3]))
+        key = (id(path), path.n_segments, float(path.segments[0, X0]), float(path.segments[0, Y0]))
         if key != self._path_key:
             s = np.linspace(0.0, path.length, 2500)
             base = path.evaluate(s)

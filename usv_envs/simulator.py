@@ -34,6 +34,7 @@ from usv_envs.observer import lumped_disturbance, observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import offset_path_tangent
 from usv_envs.sim_state import (
+    DYN,
     KIN,
     N_DYN,
     RECORD,
@@ -50,6 +51,10 @@ _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN
 _COS_CHI_D, _SIN_CHI_D, _SPEED_FACTOR = KIN["cos_chi_d"], KIN["sin_chi_d"], KIN["speed_factor"]
 _TAU_U, _TAU_R = RECORD["tau_u"], RECORD["tau_r"]
 _LUMPED, _HAT, _EXT = RECORD["lumped_u"], RECORD["hat_u"], RECORD["ext_u"]  # u, v, r follow
+# Entries of the RK4 state vector (sim_state.DYN_FIELDS) and of the controller's outputs.
+_X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
+_MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
+_REF_U, _REF_R, _FILT_DOT0, _FILT_DOT1 = C["tau_u"], C["tau_r"], C["filt_dot0"], C["filt_dot1"]
 
 
 # The state arrays the body reads, by name (sim_state.STATE_BLOCKS).
@@ -84,8 +89,12 @@ def _rk4_stages(
             c = 0.5 * dt if stage < 3 else dt
             for j in range(N_DYN):
                 yt[j] = y0[j] + c * k[stage - 1, j]
-            cp, sp = rotated(kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], c * k[stage - 1, 2], yt[2])
-            x_d, y_d, cd, sd, sf = offset_path_tangent(seg_b, nseg_b, yt[9], ox, oy, g.offset_frame)
+            cp, sp = rotated(
+                kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], c * k[stage - 1, _PSI], yt[_PSI]
+            )
+            x_d, y_d, cd, sd, sf = offset_path_tangent(
+                seg_b, nseg_b, yt[_THETA], ox, oy, g.offset_frame
+            )
         row = (stage + 1) // 2
         derivative(
             plant, model, g, yt, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r,
@@ -100,9 +109,9 @@ def _record_step(model, g, record, b, i, y0, k, te, tau_u, tau_r):  # pragma: no
     estimate of it and the sea forces at the step start (sim_state.RECORD_FIELDS)."""
     record[b, i, _TAU_U] = tau_u
     record[b, i, _TAU_R] = tau_r
-    u, v, r = y0[3], y0[4], y0[5]
-    l0, l1, l2 = lumped_disturbance(model, u, v, r, k[0, 3], k[0, 4], k[0, 5], tau_u, tau_r)
-    e0, e1, e2 = observer_estimate(model, g, y0[6], y0[7], y0[8], u, v, r)
+    u, v, r = y0[_U], y0[_V], y0[_R]
+    l0, l1, l2 = lumped_disturbance(model, u, v, r, k[0, _U], k[0, _V], k[0, _R], tau_u, tau_r)
+    e0, e1, e2 = observer_estimate(model, g, y0[_MU0], y0[_MU1], y0[_MU2], u, v, r)
     record[b, i, _LUMPED], record[b, i, _LUMPED + 1], record[b, i, _LUMPED + 2] = l0, l1, l2
     record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = e0, e1, e2
     for j in range(3):
@@ -153,17 +162,17 @@ def _advance_range(
                 tau_u = tau_offset[b, i, 0]
                 tau_r = tau_offset[b, i, 1]
                 if use_reference:
-                    tau_u += ctrl[b, i, 0]
-                    tau_r += ctrl[b, i, 1]
+                    tau_u += ctrl[b, i, _REF_U]
+                    tau_r += ctrl[b, i, _REF_R]
                 tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
                 tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
                 st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
                 # Sea at t, t + dt/2, t + dt.
                 sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
-                y0[0], y0[1], y0[2] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
-                y0[3], y0[4], y0[5] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
-                y0[6], y0[7], y0[8] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
-                y0[9] = st_theta[b, i]
+                y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
+                y0[_U], y0[_V], y0[_R] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
+                y0[_MU0], y0[_MU1], y0[_MU2] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
+                y0[_THETA] = st_theta[b, i]
                 _rk4_stages(
                     plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg[b], ox, oy, b, i, tau_u,
                     tau_r,
@@ -172,13 +181,13 @@ def _advance_range(
                     _record_step(model, g, record, b, i, y0, k, te, tau_u, tau_r)
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
-                st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[0], y0[1], y0[2]
-                st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2] = y0[3], y0[4], y0[5]
-                st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2] = y0[6], y0[7], y0[8]
-                st_theta[b, i] = y0[9]
+                st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[_X], y0[_Y], y0[_PSI]
+                st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2] = y0[_U], y0[_V], y0[_R]
+                st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2] = y0[_MU0], y0[_MU1], y0[_MU2]
+                st_theta[b, i] = y0[_THETA]
                 # The controller's own filter states use the derivative held over the step.
-                st_filt[b, i, 0] += dt * ctrl[b, i, 2]
-                st_filt[b, i, 1] += dt * ctrl[b, i, 3]
+                st_filt[b, i, 0] += dt * ctrl[b, i, _FILT_DOT0]
+                st_filt[b, i, 1] += dt * ctrl[b, i, _FILT_DOT1]
             st_time[b] += dt
             evaluate_env(b, model, g, views, tau_offset, use_reference)
         formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)

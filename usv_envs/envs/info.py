@@ -14,7 +14,7 @@ import numpy as np
 from usv_envs.control import C
 from usv_envs.envs.features import REWARD_TERMS
 from usv_envs.numba_ext import kernel
-from usv_envs.sim_state import N_RECORD
+from usv_envs.sim_state import N_RECORD, RECORD
 
 # Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.
 INFO_SCALARS = (
@@ -29,15 +29,17 @@ INFO_SCALARS = (
 # Every scalar key of a step's info, in the column order of the gathered array.
 INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
 # Vector entries: (key, first, last + 1) columns of InfoGatherer's vector block (the
-# simulator's record, then the reference input).
+# simulator's record, then the reference input): the applied input [N, N m], the lumped
+# disturbance the observer targets, the observer's estimate and the sea forces [N, N, N m].
 INFO_VECTOR_SLICES = (
-    ("tau", 0, 2),  # applied input [N, N m]
-    ("disturbance", 2, 5),  # lumped disturbance the observer targets [N, N, N m]
-    ("disturbance_estimate", 5, 8),  # observer estimate [N, N, N m]
-    ("external_disturbance", 8, 11),  # sea forces [N, N, N m]
+    ("tau", RECORD["tau_u"], RECORD["tau_r"] + 1),
+    ("disturbance", RECORD["lumped_u"], RECORD["lumped_r"] + 1),
+    ("disturbance_estimate", RECORD["hat_u"], RECORD["hat_r"] + 1),
+    ("external_disturbance", RECORD["ext_u"], RECORD["ext_r"] + 1),
     ("tau_reference", N_RECORD, N_RECORD + 2),  # reference controller input [N, N m]
 )
 _XE, _YE, _PSIT, _FX, _FY = C["x_e"], C["y_e"], C["psi_t"], C["form_x"], C["form_y"]
+_TAU_U, _TAU_R = C["tau_u"], C["tau_r"]  # the reference input
 
 
 @kernel
@@ -53,8 +55,8 @@ def gather_info(
         for i in range(ctrl.shape[1]):
             for k in range(n_rec):
                 out_vec[b, i, k] = record[b, i, k]
-            out_vec[b, i, n_rec] = ctrl[b, i, 0]
-            out_vec[b, i, n_rec + 1] = ctrl[b, i, 1]
+            out_vec[b, i, n_rec] = ctrl[b, i, _TAU_U]
+            out_vec[b, i, n_rec + 1] = ctrl[b, i, _TAU_R]
             o = out[b, i]
             o[0] = time[b]
             o[1] = ctrl[b, i, _YE]

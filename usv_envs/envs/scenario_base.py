@@ -18,7 +18,7 @@ import numpy as np
 
 from usv_envs.formation_sim import default_offsets
 from usv_envs.path_library import make_path
-from usv_envs.paths import Path
+from usv_envs.paths import KAPPA, Path
 
 if TYPE_CHECKING:
     from usv_envs.envs.config import EnvConfig
@@ -65,7 +65,7 @@ class Scenario:
     def tightest_radius(self, cfg: EnvConfig, path: Path) -> float:
         """The smallest turn radius [m] of any path this scenario uses (path-frame offsets
         must stay inside it)."""
-        kappa = np.abs(path.segments[:, 5])
+        kappa = np.abs(path.segments[:, KAPPA])
         return float(1.0 / kappa.max()) if kappa.max() > 0 else math.inf
 
     def reset_path(self, cfg: EnvConfig, rng: np.random.Generator) -> Path | None:
