@@ -74,16 +74,8 @@ def test_cli_smoke_trains(tmp_path, cli, algo, mode):
         model = PPO.load(out / "model.zip", device="cpu")
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(2e-5)
         # evaluate runs on the saved run
-        proc = cli(
-            "evaluate",
-            "--policy",
-            str(out),
-            "--episodes",
-            "1",
-            "--out",
-            str(tmp_path / "ev"),
-            "--no-plots",
-        )
+        evaluate = ("evaluate", "--policy", str(out), "--episodes", "1", "--no-plots")
+        proc = cli(*evaluate, "--out", str(tmp_path / "ev"))
         assert proc.returncode == 0, proc.stderr[-2000:]
         assert (tmp_path / "ev" / "results.json").is_file()
         # a checkpoint trained for another observation layout: a message naming the mismatch
@@ -91,16 +83,7 @@ def test_cli_smoke_trains(tmp_path, cli, algo, mode):
         (out / "config.yaml").write_text(
             cfg.replace("max_cycles: 40", "max_cycles: 40\n  n_vessels: 1")
         )
-        proc = cli(
-            "evaluate",
-            "--policy",
-            str(out),
-            "--episodes",
-            "1",
-            "--out",
-            str(tmp_path / "ev2"),
-            "--no-plots",
-        )
+        proc = cli(*evaluate, "--out", str(tmp_path / "ev2"))
         assert proc.returncode == 2
         assert "model expects observations of shape" in proc.stderr
         assert "Traceback" not in proc.stderr

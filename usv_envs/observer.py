@@ -27,32 +27,18 @@ def nominal_forces(m: VesselParams, u: float, v: float, r: float) -> tuple[float
 
 @inlined
 def observer_estimate(
-    m: VesselParams,
-    g: ControllerParams,
-    mu0: float,
-    mu1: float,
-    mu2: float,
-    u: float,
-    v: float,
-    r: float,
-) -> tuple[float, float, float]:
+    m: VesselParams, g: ControllerParams, mu0: float, mu1: float, mu2: float, u: float,
+    v: float, r: float,
+) -> tuple[float, float, float]:  # fmt: skip
     """tau_hat = mu + K_e M_hat nu [N, N, N m]."""
     return mu0 + g.k_eu * m.m11 * u, mu1 + g.k_ev * m.m22 * v, mu2 + g.k_er * m.m33 * r
 
 
 @inlined
 def observer_rate(
-    m: VesselParams,
-    g: ControllerParams,
-    mu0: float,
-    mu1: float,
-    mu2: float,
-    u: float,
-    v: float,
-    r: float,
-    tau_u: float,
-    tau_r: float,
-) -> tuple[float, float, float]:
+    m: VesselParams, g: ControllerParams, mu0: float, mu1: float, mu2: float, u: float,
+    v: float, r: float, tau_u: float, tau_r: float,
+) -> tuple[float, float, float]:  # fmt: skip
     """mu_dot of eq. (9) with the applied (saturated) inputs tau_u [N], tau_r [N m]."""
     f0, f1, f2 = nominal_forces(m, u, v, r)
     h0, h1, h2 = observer_estimate(m, g, mu0, mu1, mu2, u, v, r)
