@@ -12,7 +12,7 @@ import numpy as np
 from usv_envs.envs.config_checks import Checker, ConfigError, plain, short_repr
 from usv_envs.envs.custom_terms import CUSTOM_TERM_KEYS
 from usv_envs.envs.scenario_base import Scenario
-from usv_envs.envs.terms import WEIGHT_KEYS
+from usv_envs.envs.terms import REWARDS, WEIGHT_KEYS
 from usv_envs.params import MODEL_ERROR_SIDES, OFFSET_FRAMES, RD_SOURCES
 
 SCENARIOS = ("paper", "random")
@@ -69,16 +69,12 @@ class EnvConfig:
     max_cycles: int | None = _arg(None, "env steps per episode; None: episode_time / agent period")
     episode_time: float | None = _arg(None, "episode length [s]; None: 500 (paper), 250 (random)")
     corridor: float | None = _arg(250.0, "termination distance from the path [m]; None: off")
-    w_cross_track: float = _arg(1.0, "weight of the cross-track reward term")
-    w_along_track: float = _arg(0.2, "weight of the along-track reward term")
-    w_formation: float = _arg(1.0, "weight of the formation reward term")
-    w_speed: float = _arg(0.2, "weight of the surge-speed reward term")
-    w_effort: float = _arg(0.05, "weight of the control-effort reward term")
-    w_action_rate: float = _arg(0.0, "weight of the action-change reward term")
-    w_team: float = _arg(0.0, "weight of the shared team formation term")
-    w_progress: float = _arg(0.0, "weight of the path-progress bonus (path rate / 8 m/s)")
-    w_alive: float = _arg(0.0, "bonus per step survived")
-    termination_penalty: float = _arg(50.0, "penalty on the step that terminates the episode")
+    # The reward weights (w_cross_track, ..., termination_penalty): one float argument per
+    # row of envs/terms.py::REWARDS, with the row's default and meaning.
+    for _row in REWARDS:
+        __annotations__[_row.weight] = "float"
+        vars()[_row.weight] = _arg(_row.default, _row.meaning)
+    del _row
     observe_disturbance_estimate: bool = _arg(False, "observations include the observer estimate")
     observe_coordination: bool = _arg(
         False, "observations include path lags, the leader's path rate and speed factors"

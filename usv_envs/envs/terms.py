@@ -150,57 +150,99 @@ def observation_names(cfg) -> list[str]:
 
 
 class RewardRow(NamedTuple):
-    """One reward term: info key ``reward_<name>``, weighted by the argument ``weight``;
-    ``kernel`` computes it (:mod:`usv_envs.envs.term_kernels`)."""
+    """One reward term: info key ``reward_<name>``, weighted by the EnvConfig argument
+    ``weight`` (generated from this row: its default and one-line meaning); ``kernel``
+    computes it (:mod:`usv_envs.envs.term_kernels`)."""
 
     name: str
     formula: str  # with w its weight
-    weight: str  # the EnvConfig argument
+    weight: str
+    default: float
+    meaning: str  # of the weight argument
     kernel: Callable
 
 
 _ERR, _CLIP = f"{tk.REWARD_ERR_SCALE:g} m", f"{tk.REWARD_CLIP:g}"
 REWARDS = (
     RewardRow(
-        "cross_track", f"-w min(abs(y_e) / {_ERR}, {_CLIP})", "w_cross_track", tk.reward_cross_track
+        "cross_track",
+        f"-w min(abs(y_e) / {_ERR}, {_CLIP})",
+        "w_cross_track",
+        1.0,
+        "weight of the cross-track reward term",
+        tk.reward_cross_track,
     ),
     RewardRow(
-        "along_track", f"-w min(abs(x_e) / {_ERR}, {_CLIP})", "w_along_track", tk.reward_along_track
+        "along_track",
+        f"-w min(abs(x_e) / {_ERR}, {_CLIP})",
+        "w_along_track",
+        0.2,
+        "weight of the along-track reward term",
+        tk.reward_along_track,
     ),
     RewardRow(
         "formation",
         f"-w min(e_f / {_ERR}, {_CLIP}), e_f the formation error",
         "w_formation",
+        1.0,
+        "weight of the formation reward term",
         tk.reward_formation,
     ),
     RewardRow(
         "speed",
         f"-w min(abs(u - u_d) / {tk.REWARD_SPEED_SCALE:g} m/s, {_CLIP})",
         "w_speed",
+        0.2,
+        "weight of the surge-speed reward term",
         tk.reward_speed,
     ),
     RewardRow(
         "effort",
         "-w mean over the step of (tau_u/max_thrust)^2 + (tau_r/max_torque)^2",
         "w_effort",
+        0.05,
+        "weight of the control-effort reward term",
         tk.reward_effort,
     ),
-    RewardRow("action_rate", "-w abs(a - a_prev)^2 / 2", "w_action_rate", tk.reward_action_rate),
+    RewardRow(
+        "action_rate",
+        "-w abs(a - a_prev)^2 / 2",
+        "w_action_rate",
+        0.0,
+        "weight of the action-change reward term",
+        tk.reward_action_rate,
+    ),
     RewardRow(
         "team",
         f"-w mean over vessels of min(e_f / {_ERR}, {_CLIP}) (shared)",
         "w_team",
+        0.0,
+        "weight of the shared team formation term",
         tk.reward_team,
     ),
     RewardRow(
         "progress",
         f"+w clip(theta' / {tk.U_SCALE:g} m/s, {tk.PROGRESS_MIN:g}, {tk.PROGRESS_MAX:g})",
         "w_progress",
+        0.0,
+        f"weight of the path-progress bonus (path rate / {tk.U_SCALE:g} m/s)",
         tk.reward_progress,
     ),
-    RewardRow("alive", "+w on every step that does not terminate", "w_alive", tk.reward_alive),
     RewardRow(
-        "termination", "-w on the terminating step", "termination_penalty", tk.reward_termination
+        "alive",
+        "+w on every step that does not terminate",
+        "w_alive",
+        0.0,
+        "bonus per step survived",
+        tk.reward_alive,
+    ),
+    RewardRow(
+        "termination",
+        "-w on the terminating step",
+        "termination_penalty",
+        50.0,
+        "penalty on the step that terminates the episode",
+        tk.reward_termination,
     ),
 )
 REWARD_TERMS = tuple(row.name for row in REWARDS)
