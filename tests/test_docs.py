@@ -16,10 +16,16 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_DOC = ROOT / "docs" / "environment.md"
+MODEL_DOC = ROOT / "docs" / "model.md"
 README = ROOT / "README.md"
 
 
-def generated_blocks() -> dict[str, str]:
+def generated_blocks(doc: Path = ENV_DOC) -> dict[str, str]:
+    """The generated blocks of ``doc`` by name."""
+    if doc == MODEL_DOC:
+        from usv_envs.conditions import conditions_table
+
+        return {"conditions-table": conditions_table()}
     from usv_envs.envs import terms
     from usv_envs.envs.config import EnvConfig
 
@@ -40,16 +46,17 @@ def _block(name: str) -> re.Pattern:
     return re.compile(rf"(<!-- {name}:start -->\n)(.*?)(<!-- {name}:end -->)", re.S)
 
 
-def render(text: str) -> str:
-    for name, body in generated_blocks().items():
+def render(text: str, doc: Path = ENV_DOC) -> str:
+    for name, body in generated_blocks(doc).items():
         text, count = _block(name).subn(lambda m, b=body: m[1] + b + m[3], text)
-        assert count == 1, f"docs/environment.md has no '{name}' block"
+        assert count == 1, f"{doc.name} has no '{name}' block"
     return text
 
 
-def test_generated_doc_tables_match_the_code():
-    text = ENV_DOC.read_text()
-    assert render(text) == text, "docs/environment.md is stale: run python tests/test_docs.py"
+@pytest.mark.parametrize("doc", [ENV_DOC, MODEL_DOC], ids=lambda p: p.name)
+def test_generated_doc_tables_match_the_code(doc):
+    text = doc.read_text()
+    assert render(text, doc) == text, f"docs/{doc.name} is stale: run python tests/test_docs.py"
 
 
 def test_every_argument_has_a_meaning():
@@ -109,5 +116,6 @@ def test_model_doc_anchors_cited_in_code_exist():
 
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT))
-    ENV_DOC.write_text(render(ENV_DOC.read_text()))
-    print(f"rewrote {ENV_DOC.relative_to(ROOT)}")
+    for doc in (ENV_DOC, MODEL_DOC):
+        doc.write_text(render(doc.read_text(), doc))
+        print(f"rewrote {doc.relative_to(ROOT)}")

@@ -15,14 +15,16 @@ SCRIPT = """
 import sys, numpy as np
 from usv_envs import FormationVectorEnv, formation_v0
 out = []
-for kw in ({}, {"scenario": "random", "action_mode": "full"}):
+faults = {"usv_2": {"thrust_effectiveness": 0.5, "torque_effectiveness": 0.7}}
+conditions = {"current_speed": 0.7, "current_direction": 100.0, "actuator_faults": faults}
+for kw in ({}, {"scenario": "random", "action_mode": "full"}, conditions):
     env = formation_v0.parallel_env(**kw)
     env.reset(seed=0)
     for k in range(20):
         o, r, *_ = env.step({a: np.full(2, 0.1 * ((k % 3) - 1)) for a in env.agents})
     out += [np.stack(list(o.values())).ravel(), np.array(list(r.values()))]
 for threads in (1, 2):
-    v = FormationVectorEnv(3, scenario="random", num_threads=threads, max_cycles=8)
+    v = FormationVectorEnv(3, scenario="random", num_threads=threads, max_cycles=8, **conditions)
     v.reset(seed=1)
     for _ in range(12):  # an auto-reset included
         vo, vr, *_ = v.step(np.full((3, 3, 2), 0.2))

@@ -5,6 +5,14 @@ import pytest
 
 from usv_envs import FormationVectorEnv, formation_v0
 
+# Both conditions away from their defaults: the exactness tests run with and without them.
+CONDITIONS_ON = {
+    "current_speed": 0.8,
+    "current_direction": 60.0,
+    "actuator_faults": {"usv_0": {"thrust_effectiveness": 0.6, "torque_effectiveness": 0.8}},
+}
+CONDITIONS = pytest.mark.parametrize("conditions", [{}, CONDITIONS_ON], ids=["default", "on"])
+
 
 def _single_rollout(kwargs, seed, actions):
     env = formation_v0.parallel_env(**kwargs)
@@ -21,10 +29,11 @@ def _single_rollout(kwargs, seed, actions):
     return out_obs, np.array(out_rew), np.array(out_done)
 
 
+@CONDITIONS
 @pytest.mark.parametrize("mode", ["full", "residual"])
 @pytest.mark.parametrize("scenario", ["paper", "random"])
-def test_sub_envs_equal_single_envs_seeded_seed_plus_i(mode, scenario):
-    kwargs = {"scenario": scenario, "action_mode": mode, "max_cycles": 25}
+def test_sub_envs_equal_single_envs_seeded_seed_plus_i(mode, scenario, conditions):
+    kwargs = {"scenario": scenario, "action_mode": mode, "max_cycles": 25, **conditions}
     n_envs, n_steps = 3, 60
     actions = np.random.default_rng(1).uniform(-1, 1, size=(n_steps, n_envs, 3, 2)) * 0.5
     venv = FormationVectorEnv(n_envs, **kwargs)
@@ -130,8 +139,10 @@ def test_seed_list_and_rng_independence():
 @pytest.mark.parametrize("mode", ["full", "residual"])
 @pytest.mark.parametrize("n_vessels", [1, 3])
 @pytest.mark.parametrize("coordination", [False, True])
-def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels, coordination):
+@CONDITIONS
+def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels, coordination, conditions):
     kwargs = {
+        **conditions,
         "observe_coordination": coordination,
         "error_obs_scale": 5.0 if coordination else 50.0,
         "scenario": "random",
@@ -160,10 +171,11 @@ def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels, coordina
         np.testing.assert_array_equal(i1["terminated_by"], i2["terminated_by"])
 
 
-def test_threaded_kernel_agrees_with_the_serial_one():
+@CONDITIONS
+def test_threaded_kernel_agrees_with_the_serial_one(conditions):
     """Threads run the physics, the sea-noise refills and the features; every output of every
     step (auto-resets and several refills included) is the serial one, bit for bit."""
-    kwargs = {"scenario": "random", "max_cycles": 25}
+    kwargs = {"scenario": "random", "max_cycles": 25, **conditions}
     serial = FormationVectorEnv(6, **kwargs, num_threads=1)
     threaded = FormationVectorEnv(6, **kwargs, num_threads=2)
     assert threaded.sim.parallel and not serial.sim.parallel
@@ -265,11 +277,13 @@ def _info_equal(a, b):
             np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
+@CONDITIONS
 @pytest.mark.parametrize("mode", ["full", "residual"])
-def test_one_call_step_equals_the_separate_calls(mode):
+def test_one_call_step_equals_the_separate_calls(mode, conditions):
     """The serial numba step runs as one compiled call (envs.step_kernel); it must give
     exactly what the separate input, physics, energy, feature and info calls give."""
     kwargs = {"scenario": "random", "action_mode": mode, "max_cycles": 12, "w_action_rate": 0.5}
+    kwargs.update(conditions)
     fused, split = FormationVectorEnv(3, **kwargs), FormationVectorEnv(3, **kwargs)
     assert fused._pipeline._fused
     split._pipeline._fused = False

@@ -3,6 +3,7 @@
 # numba_ext first: in its plain fallback it moves numba's cache before any kernel is declared.
 from usv_envs import numba_ext  # noqa: F401, I001
 from usv_envs import formation_v0
+from usv_envs.conditions import CONDITIONS, current_velocity
 from usv_envs.envs import (
     ConfigError,
     EnvConfig,
@@ -28,6 +29,7 @@ __version__ = "0.1.0"
 register_envs()
 
 __all__ = [
+    "CONDITIONS",
     "ENV_IDS",
     "TERMINATION_REASONS",
     "AgentVectorEnv",
@@ -51,6 +53,7 @@ __all__ = [
     "USVPathFollowingEnv",
     "VesselParams",
     "controller_params",
+    "current_velocity",
     "default_offsets",
     "formation_v0",
     "line_path",

@@ -140,21 +140,27 @@ def rotated(c0, s0, d, angle):  # pragma: no cover - compiled
 
 @inlined
 def derivative(
-    plant, model, g, y, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r, te_u, te_v, te_r, k, stage
+    plant, model, g, y, cp, sp, x_d, y_d, cd, sd, sf, tau, applied, te, current, k, stage
 ):  # pragma: no cover - compiled
     """Time derivative of the integrated vessel states y (sim_state.DYN_FIELDS) into
-    k[stage], given ``geometry`` = cos/sin(psi) and the offset-path point, tangent cos/sin
-    and speed factor at theta (cp, sp, x_d, y_d, cd, sd, sf).
+    k[stage], given cos/sin(psi) and the offset-path point, tangent cos/sin and speed
+    factor at theta (cp, sp, x_d, y_d, cd, sd, sf).
+
+    ``tau`` = (tau_u, tau_r) is the commanded input [N, N m], which the observer integrates;
+    ``applied`` the input the actuators deliver to the hull, ``te`` = (u, v, r) the external
+    forces [N, N, N m] and ``current`` = (x, y) the ocean current [m/s]. u, v are velocities
+    through the water: the hull's damping and Coriolis forces act on them, and the current
+    carries the vessel over ground (docs/model.md#conditions).
 
     Called four times per vessel and physics step, so it avoids every angle it does not
     need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
     """
     u, v, r = y[_U], y[_V], y[_R]
-    du, dv, dr = body_acceleration(plant, u, v, r, tau_u, tau_r, te_u, te_v, te_r)
-    m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau_u, tau_r)
+    du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
+    m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
     x_e = cd * (y[_X] - x_d) + sd * (y[_Y] - y_d)  # eq. (4)
-    k[stage, _X] = u * cp - v * sp  # eq. (1)
-    k[stage, _Y] = u * sp + v * cp
+    k[stage, _X] = u * cp - v * sp + current[0]  # eq. (1), plus the drift
+    k[stage, _Y] = u * sp + v * cp + current[1]
     k[stage, _PSI] = r
     k[stage, _U] = du
     k[stage, _V] = dv

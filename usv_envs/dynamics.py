@@ -10,9 +10,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from usv_envs.numba_ext import COUNTED, inlined
+from usv_envs.numba_ext import COUNTED, inlined, jit
 from usv_envs.params import VesselParams
 
 
@@ -53,7 +52,7 @@ def kinematics(psi: float, u: float, v: float, r: float) -> tuple[float, float, 
     return u * c - v * s, u * s + v * c, r
 
 
-@njit(cache=True, **COUNTED)
+@jit(**COUNTED)
 def _plant_rk4(eta, nu, tau, tau_e, dt, n_steps, p):  # pragma: no cover - compiled
     out_eta = eta.copy()
     out_nu = nu.copy()

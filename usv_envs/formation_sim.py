@@ -8,11 +8,12 @@ RNG: callers pass their ``np.random.Generator`` (one per sub-env) to :meth:`rese
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from usv_envs.conditions import default_conditions
 from usv_envs.control import CTRL_FIELDS, C
 from usv_envs.numba_ext import GeneratorTable
 from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
@@ -159,6 +160,7 @@ class FormationSim:
         self._set_noise_buffers()
         self._generators = GeneratorTable(self.n_envs)  # address rows of the envs' rngs
         self._env0 = np.zeros(1, dtype=np.int64)
+        self._default_conditions = default_conditions(self.n_vessels)
         self.paths: list[Path] = [config.path] * self.n_envs
         for b in range(self.n_envs):
             self.set_path(b, config.path, config.offsets)
@@ -185,11 +187,15 @@ class FormationSim:
         nu0: np.ndarray,
         envs: Sequence[int] | None = None,
         theta0: np.ndarray | None = None,
+        conditions: Sequence[Mapping[str, np.ndarray]] | None = None,
     ) -> None:
         """Place vessels of ``envs`` (all by default) at eta0/nu0 (shape (len(envs), N, 3)).
 
-        theta0 defaults to each vessel's projection onto its own offset path. The sea starts
-        from its stationary distribution drawn from that env's generator.
+        theta0 defaults to each vessel's projection onto its own offset path. ``conditions``
+        holds one mapping per env of condition names to values (usv_envs.conditions, as
+        :func:`~usv_envs.conditions.checked_conditions` returns them); conditions it leaves
+        out, or all with None, take their declared defaults. The sea starts from its
+        stationary distribution drawn from that env's generator.
         """
         envs = list(range(self.n_envs)) if envs is None else list(envs)
         st = self.state
@@ -207,6 +213,9 @@ class FormationSim:
                     st.theta[b, i] = path.project(eta0[k, i, :2], st.offsets[b, i], frame)
             else:
                 st.theta[b] = np.asarray(theta0, dtype=np.float64)[k]
+            given = {} if conditions is None else conditions[k]
+            for name, default in self._default_conditions.items():
+                getattr(st, name)[b] = given.get(name, default)
             st.sea[b] = initial_sea_state(self.config.sea, rngs[k], (self.n_vessels,))
             self._noise_pos[b] = 0
             self._noise_end[b] = 0

@@ -38,6 +38,7 @@ class Block(NamedTuple):
     shape: tuple[Dim, ...]
     doc: str = ""
     kind: type = float  # float, bool or int: how a packed record field reads back
+    default: float = 0.0  # the value a new buffer starts with
 
 
 def generated_function(name: str, source: str, namespace: dict[str, Any]) -> Callable:
@@ -47,6 +48,13 @@ def generated_function(name: str, source: str, namespace: dict[str, Any]) -> Cal
     linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
     exec(compile(source, filename, "exec"), namespace)
     return namespace[name]
+
+
+def fill_defaults(views: Sequence[np.ndarray], blocks: Sequence[Block]) -> None:
+    """Set each view of a :func:`views_function` tuple to its block's declared default."""
+    for view, block in zip(views, blocks, strict=True):
+        if block.default != 0.0:
+            view[...] = block.default
 
 
 def _product(shape: Sequence[Dim]) -> str:

@@ -54,6 +54,7 @@ ones.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
 import types as types_module
 import warnings
@@ -110,12 +111,62 @@ _INLINED_OPTIONS = {"nopython": True, "forceinline": True, "no_cpython_wrapper":
 KERNELS: list = []
 
 
+def package_stamp(root: str | None = None) -> str:
+    """A digest of the source of every module of the package (under ``root``)."""
+    root = os.path.dirname(os.path.abspath(__file__)) if root is None else root
+    digest = hashlib.sha256()
+    for folder, subfolders, files in os.walk(root):
+        subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
+        for name in sorted(f for f in files if f.endswith(".py")):
+            path = os.path.join(folder, name)
+            digest.update(os.path.relpath(path, root).encode() + b"\0")
+            with open(path, "rb") as source:
+                digest.update(source.read())
+    return digest.hexdigest()
+
+
+# numba files a cached function under its own source file's stamp, so a kernel whose law
+# (inlined from another file) changed would load stale code; the package's compiled
+# functions are filed under the stamp of the whole package instead.
+PACKAGE_STAMP = package_stamp()
+
+
+def cached(dispatcher):
+    """``dispatcher`` with numba's disk cache, its entries valid while no source file of the
+    package changes (numba's own cache checks the function's file only). With a numba whose
+    cache classes differ, numba's own cache."""
+    if config.DISABLE_JIT:
+        return dispatcher
+    try:
+        from numba.core.caching import FunctionCache
+
+        cache = FunctionCache(dispatcher.py_func)
+        index = cache._cache_file
+        index._source_stamp = (index._source_stamp, PACKAGE_STAMP)
+    except (ImportError, AttributeError, TypeError):  # pragma: no cover - another numba
+        dispatcher.enable_caching()
+        return dispatcher
+    dispatcher._cache = cache
+    return dispatcher
+
+
+def jit(**options):
+    """``numba.njit(**options)``, cached on disk with :func:`cached`."""
+
+    def decorate(function):
+        if config.DISABLE_JIT:
+            return function
+        return cached(njit(**options)(function))
+
+    return decorate
+
+
 def kernel(function):
     """``function`` compiled (and cached) as a kernel that counts no references: it must
     allocate no array, return no array, and take no Generator (see the module docstring)."""
     if config.DISABLE_JIT:
         return function
-    compiled = njit(cache=True, **UNCOUNTED)(function)
+    compiled = jit(**UNCOUNTED)(function)
     KERNELS.append(compiled)
     return compiled
 
@@ -147,7 +198,7 @@ if FAST:
             # Without a Python wrapper, numba's own dispatch would jump to a null entry.
             if self._python_twin is None:
                 twin = _renamed(self.py_func, "python_entry")
-                self._python_twin = njit(cache=True, **COUNTED)(twin)
+                self._python_twin = jit(**COUNTED)(twin)
             return self._python_twin(*args, **kwargs)
 
     class InlineJitable(CPUDispatcher):
@@ -164,10 +215,9 @@ def inlined(function):
     if config.DISABLE_JIT:
         return function
     if PLAIN:
-        return njit(cache=True)(function)
+        return jit()(function)
     law = InlinedLaw(py_func=function, locals={}, targetoptions=dict(_INLINED_OPTIONS))
-    law.enable_caching()
-    return law
+    return cached(law)
 
 
 def inline_jitable(function):

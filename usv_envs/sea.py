@@ -17,7 +17,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 from scipy.linalg import expm
 
 from usv_envs.numba_ext import (
@@ -26,6 +26,7 @@ from usv_envs.numba_ext import (
     draw_normals,
     generator_at,
     inlined,
+    jit,
     kernel,
 )
 
@@ -162,7 +163,7 @@ def sea_advance(x, b, i, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - co
     x[b, i, j, 1] = phi[1, 0] * a + phi[1, 1] * c + sqrt_q * (chol[1, 0] * e0 + chol[1, 1] * e1)
 
 
-@njit(cache=True, **COUNTED)
+@jit(**COUNTED)
 def fill_standard_normal(rng, out):  # pragma: no cover - compiled
     """Fill the C-contiguous float64 array ``out`` with ``rng.standard_normal(out.shape)``.
 
@@ -211,7 +212,7 @@ def _compiled_refill(parallel: bool):
     if not COMPILED_GENERATORS:  # the plain fallback draws in Python (usv_envs.numba_ext)
         return refill
     # The threaded variant counts references, as the other prange loops over kernels do.
-    return njit(cache=True, parallel=True, **COUNTED)(refill) if parallel else kernel(refill)
+    return jit(parallel=True, **COUNTED)(refill) if parallel else kernel(refill)
 
 
 refill_noise = _compiled_refill(False)

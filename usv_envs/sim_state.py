@@ -14,10 +14,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from usv_envs.conditions import CONDITIONS
 from usv_envs.control import N_CTRL
 from usv_envs.layout import (
     Block,
     column_index,
+    fill_defaults,
     pack_record,
     picker,
     record_blocks,
@@ -43,6 +45,8 @@ RECORD_FIELDS = (
     "ext_u",  # external (sea) disturbance at the step start [N]
     "ext_v",  # [N]
     "ext_r",  # [N m]
+    "cmd_u",  # commanded surge force, before the actuators [N]
+    "cmd_r",  # commanded yaw moment [N m]
 )
 N_RECORD = len(RECORD_FIELDS)
 # Per-vessel geometry at the current state: written with the controller evaluation and read by
@@ -144,7 +148,7 @@ _DIMS = ("n_envs", "n_vessels", "max_segments")
 _B, _N, _S = _DIMS
 STATE_BLOCKS = (
     Block("eta", (_B, _N, 3), "x [m], y [m], psi [rad]"),
-    Block("nu", (_B, _N, 3), "u [m/s], v [m/s], r [rad/s]"),
+    Block("nu", (_B, _N, 3), "u [m/s], v [m/s] through the water, r [rad/s]"),
     Block("mu", (_B, _N, 3), "observer states [N, N, N m]"),
     Block("theta", (_B, _N), "path parameters (arc length) [m]"),
     Block("filt", (_B, _N, 2), "r_d filter states"),
@@ -156,7 +160,13 @@ STATE_BLOCKS = (
     Block("record", (_B, _N, N_RECORD), "records of the last physics step (RECORD_FIELDS)"),
     Block("segments", (_B, _S, TABLE_FIELDS), "path segment tables (paths.segment_table)"),
     Block("offsets", (_B, _N, 2), "formation offsets [m]"),
-)
+    # The conditions a scenario sets at reset (usv_envs.conditions), with their defaults.
+    *(
+        Block(c.name, (_B, *(_N if d == "n_vessels" else d for d in c.shape)), c.doc,
+              default=c.default)
+        for c in CONDITIONS
+    ),
+)  # fmt: skip
 STATE_FIELDS = tuple(b.name for b in STATE_BLOCKS)
 state_views = views_function(
     "state_views",
@@ -184,9 +194,10 @@ class SimState(_SimStateFields):
     """All mutable arrays of a batch of formation simulations (B envs x N vessels).
 
     The float fields (``STATE_BLOCKS``: eta, nu, mu, theta, filt, sea, time, energy, ctrl,
-    kin, record, segments, offsets) are views of ``buf`` (:func:`state_views`), which is
-    what the kernels receive: build states with :meth:`empty` or :meth:`copy`, and write
-    into the fields. ``n_segments`` (B,) int64 counts each env's path segments.
+    kin, record, segments, offsets and the conditions current and effectiveness) are views
+    of ``buf`` (:func:`state_views`), which is what the kernels receive: build states with
+    :meth:`empty` or :meth:`copy`, and write into the fields. ``n_segments`` (B,) int64
+    counts each env's path segments.
 
     ``ctrl`` and ``kin`` always describe the current state: :func:`initialise` and every
     :func:`advance` leave them so, and the next advance starts from them. Change positions,
@@ -199,6 +210,7 @@ class SimState(_SimStateFields):
     def empty(cls, n_envs: int, n_vessels: int, max_segments: int) -> SimState:
         buf = np.zeros(state_size(n_envs, n_vessels, max_segments))
         views = state_views(buf, n_envs, n_vessels, max_segments)
+        fill_defaults(views, STATE_BLOCKS)
         return cls(*views, n_segments=np.ones(n_envs, dtype=np.int64), buf=buf)
 
     @classmethod

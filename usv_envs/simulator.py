@@ -3,12 +3,15 @@
 One compiled kernel serves the single-vessel env, the PettingZoo env, the vector env and the
 paper reproduction. Per physics step dt (docs/model.md#sampled-control):
 
-1. the applied input is ``clip(use_reference * tau_ref + tau_offset)``, where tau_ref is the
-   reference controller evaluated at the step start (cached from the previous step) and
+1. the commanded input is ``clip(use_reference * tau_ref + tau_offset)``, where tau_ref is
+   the reference controller evaluated at the step start (cached from the previous step) and
    tau_offset the caller's input (full mode: the agent's thrust/torque; residual mode: the
-   residual; reproduction: zero). Input and r_d-filter derivatives are held over the step;
-2. plant, observer states mu and path parameters theta are integrated with RK4; the sea is
-   sampled at t, t + dt/2 and t + dt on its exact half-step discretisation;
+   residual; reproduction: zero); the actuators deliver ``effectiveness * commanded`` to
+   the hull (the conditions, docs/model.md#conditions). Inputs and r_d-filter derivatives
+   are held over the step;
+2. plant, observer states mu and path parameters theta are integrated with RK4 (the plant
+   under the applied input and the current, the observer with the commanded input); the
+   sea is sampled at t, t + dt/2 and t + dt on its exact half-step discretisation;
 3. the controller is evaluated at the new state, for the next step and for observations;
    the same evaluation leaves cos/sin(psi) and the path point and tangent in ``kin``, which
    is all the next step's first RK4 stage needs (it computes no trigonometry).
@@ -25,11 +28,11 @@ point P_d(theta_0) + L_i, and the coordination gain k_s
 from __future__ import annotations
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import get_num_threads, prange
 
 from usv_envs.closed_loop import derivative, evaluate_env, formation_errors, rotated, sea_samples
 from usv_envs.control import C, filter_start_field
-from usv_envs.numba_ext import COUNTED, inlined, kernel
+from usv_envs.numba_ext import COUNTED, inlined, jit, kernel
 from usv_envs.observer import lumped_disturbance, observer_estimate
 from usv_envs.params import ControllerParams, VesselParams
 from usv_envs.paths import offset_path_tangent
@@ -49,7 +52,7 @@ from usv_envs.threads import chunk_bounds
 # Columns of the kin and record rows (sim_state.KIN_FIELDS, RECORD_FIELDS).
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
 _COS_CHI_D, _SIN_CHI_D, _SPEED_FACTOR = KIN["cos_chi_d"], KIN["sin_chi_d"], KIN["speed_factor"]
-_TAU_U, _TAU_R = RECORD["tau_u"], RECORD["tau_r"]
+_TAU_U, _TAU_R, _CMD_U, _CMD_R = RECORD["tau_u"], RECORD["tau_r"], RECORD["cmd_u"], RECORD["cmd_r"]
 _LUMPED, _HAT, _EXT = RECORD["lumped_u"], RECORD["hat_u"], RECORD["ext_u"]  # u, v, r follow
 # Entries of the RK4 state vector (sim_state.DYN_FIELDS) and of the controller's outputs.
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
@@ -60,16 +63,17 @@ _REF_U, _REF_R, _FILT_DOT0, _FILT_DOT1 = C["tau_u"], C["tau_r"], C["filt_dot0"],
 # The state arrays the body reads, by name (sim_state.STATE_BLOCKS).
 _body_state = state_picker(
     "eta", "nu", "mu", "theta", "filt", "sea", "time", "energy", "ctrl", "kin", "record",
-    "segments", "offsets",
+    "segments", "offsets", "current", "effectiveness",
 )  # fmt: skip
 
 
 @inlined
 def _rk4_stages(
-    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg_b, ox, oy, b, i, tau_u, tau_r
+    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg_b, ox, oy, b, i, tau, applied, current
 ):  # pragma: no cover - compiled
     """The stage derivatives k[0..3] of classical RK4 for vessel i of env b, from y0
-    (N_DYN) under the held input (tau_u, tau_r) [N, N m]; yt is scratch.
+    (N_DYN) under the held commanded and applied inputs ``tau``, ``applied`` (tau_u, tau_r)
+    [N, N m] and the ocean ``current`` (x, y) [m/s] (closed_loop.derivative); yt is scratch.
 
     Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the sea sample at
     t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of te). Stage 0 is at the current state,
@@ -97,20 +101,21 @@ def _rk4_stages(
             )
         row = (stage + 1) // 2
         derivative(
-            plant, model, g, yt, cp, sp, x_d, y_d, cd, sd, sf, tau_u, tau_r,
-            te[row, 0], te[row, 1], te[row, 2], k, stage,
+            plant, model, g, yt, cp, sp, x_d, y_d, cd, sd, sf, tau, applied,
+            (te[row, 0], te[row, 1], te[row, 2]), current, k, stage,
         )  # fmt: skip
 
 
 @inlined
-def _record_step(model, g, record, b, i, y0, k, te, tau_u, tau_r):  # pragma: no cover - compiled
+def _record_step(model, g, record, b, i, y0, k, te, tau, applied):  # pragma: no cover - compiled
     """The records of vessel i of env b for a physics step from y0 with stage derivatives k:
-    the applied input, the lumped disturbance the nominal model sees, the observer's
-    estimate of it and the sea forces at the step start (sim_state.RECORD_FIELDS)."""
-    record[b, i, _TAU_U] = tau_u
-    record[b, i, _TAU_R] = tau_r
+    the applied and the commanded input, the lumped disturbance the nominal model sees (for
+    the commanded input, as the observer does), the observer's estimate of it and the sea
+    forces at the step start (sim_state.RECORD_FIELDS)."""
+    record[b, i, _TAU_U], record[b, i, _TAU_R] = applied
+    record[b, i, _CMD_U], record[b, i, _CMD_R] = tau
     u, v, r = y0[_U], y0[_V], y0[_R]
-    l0, l1, l2 = lumped_disturbance(model, u, v, r, k[0, _U], k[0, _V], k[0, _R], tau_u, tau_r)
+    l0, l1, l2 = lumped_disturbance(model, u, v, r, k[0, _U], k[0, _V], k[0, _R], tau[0], tau[1])
     e0, e1, e2 = observer_estimate(model, g, y0[_MU0], y0[_MU1], y0[_MU2], u, v, r)
     record[b, i, _LUMPED], record[b, i, _LUMPED + 1], record[b, i, _LUMPED + 2] = l0, l1, l2
     record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = e0, e1, e2
@@ -134,7 +139,7 @@ def _advance_range(
     n_envs = nseg.shape[0]
     state = state_views(buf, n_envs, n_vessels, max_segments)
     (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
-     seg, offsets) = _body_state(state)  # fmt: skip
+     seg, offsets, st_current, st_effect) = _body_state(state)  # fmt: skip
     work_y, work_k, work_te = work_views(work, n_envs)
     n = st_eta.shape[1]
     # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
@@ -147,6 +152,7 @@ def _advance_range(
         yt = work_y[b, 1]  # stage state
         k = work_k[b]  # (4, N_DYN) stage derivatives
         te = work_te[b]  # (3, 3) sea forces at t, t + dt/2, t + dt [N, N, N m]
+        current = (st_current[b, 0], st_current[b, 1])  # [m/s], earth frame
         for r in range(3):
             for j in range(3):
                 te[r, j] = 0.0
@@ -167,6 +173,8 @@ def _advance_range(
                 tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
                 tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
                 st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
+                tau = (tau_u, tau_r)  # commanded
+                applied = (st_effect[b, i, 0] * tau_u, st_effect[b, i, 1] * tau_r)  # to the hull
                 # Sea at t, t + dt/2, t + dt.
                 sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
                 y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
@@ -174,11 +182,11 @@ def _advance_range(
                 y0[_MU0], y0[_MU1], y0[_MU2] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[_THETA] = st_theta[b, i]
                 _rk4_stages(
-                    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg[b], ox, oy, b, i, tau_u,
-                    tau_r,
+                    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg[b], ox, oy, b, i, tau,
+                    applied, current,
                 )  # fmt: skip
                 if last:  # records of the call's last physics step, at its start
-                    _record_step(model, g, record, b, i, y0, k, te, tau_u, tau_r)
+                    _record_step(model, g, record, b, i, y0, k, te, tau, applied)
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[_X], y0[_Y], y0[_PSI]
@@ -195,7 +203,7 @@ def _advance_range(
             noise_pos[b] += n_steps
 
 
-@njit(cache=True, parallel=True, **COUNTED)
+@jit(parallel=True, **COUNTED)
 def _advance_parallel(n_chunks, n_envs, *args):  # pragma: no cover - compiled
     """:func:`_advance_range` of every env on numba's threads in ``n_chunks`` chunks of envs
     (usv_envs.threads); ``args`` are its arguments before lo and hi.

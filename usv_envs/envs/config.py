@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from usv_envs.conditions import MAX_CURRENT_SPEED
 from usv_envs.envs.config_checks import Checker, ConfigError, plain, short_repr
 from usv_envs.envs.custom_terms import CUSTOM_TERM_KEYS
 from usv_envs.envs.scenario_base import Scenario
@@ -50,6 +51,10 @@ class EnvConfig:
     offset_frame: str | None = _arg(None, "`earth` or `path`; None: earth (paper), path (random)")
     sea_state: str = _arg("paper", "`calm`, `paper`, `paper_literal` or `paper_literal_rad`")
     sea_scale: float = _arg(1.0, "amplitude factor on the whole sea disturbance")
+    current_speed: float = _arg(0.0, "ocean current speed over ground [m/s], at most 5")
+    current_direction: float = _arg(
+        0.0, "direction the current flows toward [deg], measured like the heading psi"
+    )
     model_error: str = _arg(
         "controller", "which side carries the model error: `controller`, `plant`, `none`"
     )
@@ -64,6 +69,11 @@ class EnvConfig:
     )
     max_thrust: float = _arg(7000.0, "actuator limit abs(tau_u) [N]")
     max_torque: float = _arg(30000.0, "actuator limit abs(tau_r) [N m]")
+    actuator_faults: Any = _arg(
+        None,
+        "per-vessel actuator effectiveness in [0, 1], applied / commanded: "
+        '`{"usv_1": {"thrust_effectiveness": 0.5, "torque_effectiveness": 1.0}}`',
+    )
     dt: float = _arg(0.05, "physics step [s]")
     decimation: int | None = _arg(None, "physics steps per env step; None: 5 (residual), 2 (full)")
     max_cycles: int | None = _arg(None, "env steps per episode; None: episode_time / agent period")
@@ -177,6 +187,11 @@ class EnvConfig:
                 f"{', '.join(short_repr(k) for k in unknown)}; valid arguments: {valid})"
             )
         kwargs = {key: plain(value) for key, value in kwargs.items()}
+        faults = kwargs.get("actuator_faults")
+        if isinstance(faults, Mapping):  # a copy: the caller's later edits change nothing
+            kwargs["actuator_faults"] = {
+                a: dict(spec) if isinstance(spec, Mapping) else spec for a, spec in faults.items()
+            }
         for key in CUSTOM_TERM_KEYS:  # a list of terms is a tuple here
             if isinstance(kwargs.get(key), list):
                 kwargs[key] = tuple(kwargs[key])
@@ -205,6 +220,11 @@ class EnvConfig:
         check.residual_scale()
         check.number("corridor", 0.0, strict=True, optional=True)
         check.number("episode_time", 0.0, strict=True, optional=True)
+        check.number("current_speed", 0.0)
+        check.at_most("current_speed", MAX_CURRENT_SPEED, "m/s")
+        check.number("current_direction", -1e4)
+        check.at_most("current_direction", 1e4, "degrees")
+        check.actuator_faults(self.n_vessels)
         check.number("random_position_spread", 0.0)
         check.number("random_heading_spread", 0.0)
         check.integer("decimation", 1, optional=True)

@@ -13,7 +13,7 @@ import inspect
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 from numba.extending import register_jitable
 
 from usv_envs.envs.term_kernels import (
@@ -24,7 +24,7 @@ from usv_envs.envs.term_kernels import (
 )
 from usv_envs.envs.terms import OBSERVATIONS, OPTIONS, REWARDS, TERMINATIONS
 from usv_envs.layout import generated_function
-from usv_envs.numba_ext import COUNTED, UNCOUNTED
+from usv_envs.numba_ext import COUNTED, UNCOUNTED, jit
 from usv_envs.threads import THREAD_CHUNKS, chunk_bounds
 
 _S_OBS_LIMIT = SCALE_INDEX["obs_limit"]
@@ -189,13 +189,13 @@ def _compiled_features(table_key: str):
             observe_dist, residual,
         )  # fmt: skip
 
-    return njit(cache=True, **COUNTED)(compute_features)
+    return jit(**COUNTED)(compute_features)
 
 
 compute_features = _compiled_features(_TABLE_KEY)
 
 
-@njit(cache=True, parallel=True, **COUNTED)
+@jit(parallel=True, **COUNTED)
 def compute_features_parallel(state, actions, constants, outputs):  # pragma: no cover
     """:func:`compute_features` of every env on numba's threads, over chunks of envs
     (usv_envs.threads): the same numbers, for the threaded vector env (where the serial

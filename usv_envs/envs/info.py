@@ -13,6 +13,7 @@ import numpy as np
 
 from usv_envs.control import C
 from usv_envs.envs.features import REWARD_TERMS
+from usv_envs.layout import column_index
 from usv_envs.numba_ext import kernel
 from usv_envs.sim_state import N_RECORD, RECORD
 
@@ -23,20 +24,42 @@ INFO_SCALARS = (
     "along_track_error",  # x_e [m]
     "formation_error",  # distance to the leader's structure point [m]
     "heading_error",  # psi - psi_ref [rad]
-    "speed",  # |(u, v)| [m/s]
-    "control_energy",  # int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt so far [s]
+    "speed",  # |(u, v)|, through the water [m/s]
+    "speed_over_ground",  # |(x_dot, y_dot)|: through the water plus the current [m/s]
+    "control_energy",  # int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt so far, commanded [s]
+)
+_S = column_index(INFO_SCALARS)
+_TIME, _CROSS, _ALONG, _FORMATION = (
+    _S["time"],
+    _S["cross_track_error"],
+    _S["along_track_error"],
+    _S["formation_error"],
+)
+_HEADING, _SPEED, _SOG, _ENERGY = (
+    _S["heading_error"],
+    _S["speed"],
+    _S["speed_over_ground"],
+    _S["control_energy"],
 )
 # Every scalar key of a step's info, in the column order of the gathered array.
 INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
-# Vector entries: (key, first, last + 1) columns of InfoGatherer's vector block (the
-# simulator's record, then the reference input): the applied input [N, N m], the lumped
-# disturbance the observer targets, the observer's estimate and the sea forces [N, N, N m].
+# InfoGatherer's vector block per vessel: the simulator's record (RECORD_FIELDS), then these
+# pairs, in this order.
+_PAIRS = ("tau_reference", "position", "current", "actuator_effectiveness")
+_REF, _POS, _CURRENT, _EFFECT = (N_RECORD + 2 * k for k in range(len(_PAIRS)))
+N_INFO_VECTOR = N_RECORD + 2 * len(_PAIRS)
+# Vector entries: (key, first, last + 1) columns of the vector block: the input applied to
+# the hull and the input commanded [N, N m], the lumped disturbance the observer targets,
+# the observer's estimate and the sea forces [N, N, N m], the reference controller's input
+# [N, N m], the position [m, earth frame] and the active conditions: the current [m/s,
+# earth frame] and the actuators' effectiveness (thrust, torque) [-].
 INFO_VECTOR_SLICES = (
     ("tau", RECORD["tau_u"], RECORD["tau_r"] + 1),
+    ("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1),
     ("disturbance", RECORD["lumped_u"], RECORD["lumped_r"] + 1),
     ("disturbance_estimate", RECORD["hat_u"], RECORD["hat_r"] + 1),
     ("external_disturbance", RECORD["ext_u"], RECORD["ext_r"] + 1),
-    ("tau_reference", N_RECORD, N_RECORD + 2),  # reference controller input [N, N m]
+    *((key, _REF + 2 * k, _REF + 2 * k + 2) for k, key in enumerate(_PAIRS)),
 )
 _XE, _YE, _PSIT, _FX, _FY = C["x_e"], C["y_e"], C["psi_t"], C["form_x"], C["form_y"]
 _TAU_U, _TAU_R = C["tau_u"], C["tau_r"]  # the reference input
@@ -44,27 +67,34 @@ _TAU_U, _TAU_R = C["tau_u"], C["tau_r"]  # the reference input
 
 @kernel
 def gather_info(
-    time, ctrl, nu, energy, record, terms, n_terms, out, out_vec
+    time, eta, ctrl, nu, energy, record, current, effectiveness, terms, n_terms, out, out_vec
 ):  # pragma: no cover - compiled
     """out (B, N, len(INFO_SCALARS) + n_terms): the scalars, then the first n_terms columns
     of terms (B, N, T) (n_terms = 0 at reset, when there are no rewards yet); out_vec
-    (B, N, N_RECORD + 2): the records, then the reference input."""
+    (B, N, N_INFO_VECTOR): the records, then the reference input, the position and the
+    conditions."""
     k0 = len(INFO_SCALARS)
     n_rec = record.shape[2]
     for b in range(ctrl.shape[0]):
+        cx, cy = current[b, 0], current[b, 1]
         for i in range(ctrl.shape[1]):
+            v = out_vec[b, i]
             for k in range(n_rec):
-                out_vec[b, i, k] = record[b, i, k]
-            out_vec[b, i, n_rec] = ctrl[b, i, _TAU_U]
-            out_vec[b, i, n_rec + 1] = ctrl[b, i, _TAU_R]
+                v[k] = record[b, i, k]
+            v[_REF], v[_REF + 1] = ctrl[b, i, _TAU_U], ctrl[b, i, _TAU_R]
+            v[_POS], v[_POS + 1] = eta[b, i, 0], eta[b, i, 1]
+            v[_CURRENT], v[_CURRENT + 1] = cx, cy
+            v[_EFFECT], v[_EFFECT + 1] = effectiveness[b, i, 0], effectiveness[b, i, 1]
+            u, w, c, s = nu[b, i, 0], nu[b, i, 1], math.cos(eta[b, i, 2]), math.sin(eta[b, i, 2])
             o = out[b, i]
-            o[0] = time[b]
-            o[1] = ctrl[b, i, _YE]
-            o[2] = ctrl[b, i, _XE]
-            o[3] = math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY])
-            o[4] = ctrl[b, i, _PSIT]
-            o[5] = math.hypot(nu[b, i, 0], nu[b, i, 1])
-            o[6] = energy[b, i]
+            o[_TIME] = time[b]
+            o[_CROSS] = ctrl[b, i, _YE]
+            o[_ALONG] = ctrl[b, i, _XE]
+            o[_FORMATION] = math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY])
+            o[_HEADING] = ctrl[b, i, _PSIT]
+            o[_SPEED] = math.hypot(u, w)
+            o[_SOG] = math.hypot(u * c - w * s + cx, u * s + w * c + cy)
+            o[_ENERGY] = energy[b, i]
             for k in range(n_terms):
                 o[k0 + k] = terms[b, i, k]
 
@@ -76,26 +106,30 @@ class InfoGatherer:
         # The custom reward terms' entries (usv_envs.envs.custom_terms) follow INFO_KEYS.
         self.keys = (*INFO_KEYS, *custom_keys)
         self._buf = np.zeros((n_envs, n_vessels, len(self.keys)))
-        self._vec = np.zeros((n_envs, n_vessels, N_RECORD + 2))
+        self._vec = np.zeros((n_envs, n_vessels, N_INFO_VECTOR))
         self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
 
     def gather(self, state, terms: np.ndarray | None) -> tuple[np.ndarray, tuple, np.ndarray]:
-        """(scalars (B, N, K), their keys, vectors (B, N, N_RECORD + 2)).
+        """(scalars (B, N, K), their keys, vectors (B, N, N_INFO_VECTOR)).
 
         ``scalars`` is an internal buffer (valid until the next call; copy to keep it) whose
         columns are ``keys`` (INFO_KEYS, then the custom reward terms'). ``terms`` None (at
         reset) gives reward entries of 0, so that infos have the same keys after a reset as
         after a step. ``vectors`` is a
-        fresh copy of the records and the reference input, sliced by INFO_VECTOR_SLICES.
+        fresh copy of the records, the reference input, the positions and the conditions,
+        sliced by INFO_VECTOR_SLICES.
         """
         n_terms = len(REWARD_TERMS)
         terms = self._no_terms if terms is None else terms
         gather_info(
             state.time,
+            state.eta,
             state.ctrl,
             state.nu,
             state.energy,
             state.record,
+            state.current,
+            state.effectiveness,
             terms,
             n_terms,
             self._buf,

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from usv_envs.conditions import checked_conditions
 from usv_envs.envs.config import SEA_STATES, ConfigError, EnvConfig
 from usv_envs.envs.scenario_base import Scenario
 from usv_envs.formation_sim import PAPER_OFFSETS, FormationSim, SimConfig, default_offsets
@@ -75,21 +76,75 @@ def reset_envs(
 ) -> None:
     """Reset sub-envs ``envs`` of ``sim`` as the scenario draws them, env ``envs[k]`` from
     generator ``rngs[k]``: its path (if the scenario draws one), its vessels' states and path
-    parameters, then the simulation's own state (observers, filters, sea). One function for
-    the PettingZoo and the vector env, so both draw the same episodes from the same seeds."""
-    scenario = scenario_of(cfg)
-    n = cfg.n_vessels
-    eta0, nu0 = np.empty((len(envs), n, 3)), np.empty((len(envs), n, 3))
-    thetas = []
-    for k, b in enumerate(envs):
-        path = scenario.reset_path(cfg, rngs[k])
+    parameters and its conditions, then the simulation's own state (observers, filters,
+    sea). One function for the PettingZoo and the vector env, so both draw the same episodes
+    from the same seeds.
+
+    Everything the scenario returns is drawn and checked for every env first: a scenario
+    method that raises, or returns what the env refuses (:class:`ConfigError`, naming the
+    method and the sub-env), leaves the simulation and the generators as they were."""
+    saved = [rng.bit_generator.state for rng in rngs]
+    try:
+        draws = [_draw(sim, cfg, sim_cfg, int(b), rngs[k]) for k, b in enumerate(envs)]
+    except BaseException:
+        for rng, state in zip(reversed(rngs), reversed(saved), strict=True):
+            rng.bit_generator.state = state  # the first saved state of a shared generator
+        raise
+    for b, (path, *_) in zip(envs, draws, strict=True):
         if path is not None:
             sim.set_path(int(b), path)
-        path = sim.paths[b]
-        eta0[k], nu0[k] = scenario.initial_state(cfg, sim_cfg, path, rngs[k])
-        thetas.append(scenario.initial_path_parameters(cfg, sim_cfg, path, eta0[k]))
+    thetas = [d[3] for d in draws]
     theta0 = None if any(t is None for t in thetas) else np.stack(thetas)
-    sim.reset(rngs, eta0, nu0, envs=[int(b) for b in envs], theta0=theta0)
+    sim.reset(
+        rngs,
+        np.stack([d[1] for d in draws]),
+        np.stack([d[2] for d in draws]),
+        envs=[int(b) for b in envs],
+        theta0=theta0,
+        conditions=[d[4] for d in draws],
+    )
+
+
+def _draw(
+    sim: FormationSim, cfg: EnvConfig, sim_cfg: SimConfig, b: int, rng: np.random.Generator
+) -> tuple:
+    """(new path or None, eta0, nu0, theta0 or None, conditions) of sub-env b's next episode."""
+    scenario = scenario_of(cfg)
+    name = type(scenario).__name__
+    path = scenario.reset_path(cfg, rng)
+    if path is not None and path.n_segments > sim.state.max_segments:
+        raise ConfigError(
+            f"{name}.reset_path for sub-env {b}: the path has {path.n_segments} segments, "
+            f"more than max_segments ({sim.state.max_segments})"
+        )
+    episode_path = sim.paths[b] if path is None else path
+    where = f"{name}.initial_state for sub-env {b}"
+    start = scenario.initial_state(cfg, sim_cfg, episode_path, rng)
+    if not isinstance(start, tuple | list) or len(start) != 2:
+        raise ConfigError(f"{where} must return (eta0, nu0), got {type(start).__name__}")
+    eta0 = _vessel_rows(start[0], cfg.n_vessels, f"{where}: eta0")
+    nu0 = _vessel_rows(start[1], cfg.n_vessels, f"{where}: nu0")
+    theta0 = scenario.initial_path_parameters(cfg, sim_cfg, episode_path, eta0)
+    try:
+        conditions = checked_conditions(
+            scenario.conditions(cfg, b, rng), cfg.n_vessels, f"{name}.conditions for sub-env {b}"
+        )
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    return path, eta0, nu0, theta0, conditions
+
+
+def _vessel_rows(value: object, n_vessels: int, where: str) -> np.ndarray:
+    """``value`` as a finite (n_vessels, 3) float64 array, or ConfigError naming ``where``."""
+    try:
+        rows = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where} must be numbers of shape ({n_vessels}, 3)") from None
+    if rows.shape != (n_vessels, 3):
+        raise ConfigError(f"{where} has shape {rows.shape}, expected ({n_vessels}, 3)")
+    if not np.all(np.isfinite(rows)):
+        raise ConfigError(f"{where} must be finite")
+    return rows
 
 
 class PaperScenario(Scenario):

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from usv_envs.conditions import argument_conditions
 from usv_envs.formation_sim import default_offsets
 from usv_envs.path_library import make_path
 from usv_envs.paths import KAPPA, Path
@@ -32,7 +33,9 @@ class Scenario:
     (room for the largest path a reset may draw), :meth:`formation`, :meth:`offset_frame`,
     :meth:`episode_time` and :meth:`tightest_radius`. At each reset, per env, with that env's
     generator: :meth:`reset_path` (a new path, or None to keep the current one), then
-    :meth:`initial_state` and :meth:`initial_path_parameters`.
+    :meth:`initial_state`, :meth:`initial_path_parameters` and :meth:`conditions` (the
+    current, the actuators' effectiveness). The env checks what every method returns for
+    every sub-env it resets before it changes anything.
 
     ``cfg`` is the env's validated :class:`~usv_envs.EnvConfig`; ``sim_cfg`` its
     :class:`~usv_envs.SimConfig` (offsets, frame, model).
@@ -85,6 +88,18 @@ class Scenario:
         nu0 = np.zeros((cfg.n_vessels, 3))
         nu0[:, 0] = sim_cfg.gains.u0
         return eta0, nu0
+
+    def conditions(
+        self, cfg: EnvConfig, env_index: int, rng: np.random.Generator
+    ) -> dict[str, Any]:
+        """The conditions of the next episode of sub-env ``env_index`` (0 in a single env),
+        drawn from ``rng``, that sub-env's generator: a mapping of condition names
+        (``usv_envs.CONDITIONS``) to values, for one env; a condition left out takes its
+        declared default. Default: the constructor's ``current_speed``,
+        ``current_direction`` and ``actuator_faults``, the same in every episode."""
+        return argument_conditions(
+            cfg.n_vessels, cfg.current_speed, cfg.current_direction, cfg.actuator_faults
+        )
 
     def initial_path_parameters(
         self, cfg: EnvConfig, sim_cfg: SimConfig, path: Path, eta0: np.ndarray

@@ -22,10 +22,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from usv_envs.control import C
-from usv_envs.numba_ext import inlined
+from usv_envs.numba_ext import inlined, jit
 from usv_envs.paths import curvature_at, offset_speed_factor
 
 # Normalisation scales; path and formation errors use the error_obs_scale option (E).
@@ -138,21 +137,21 @@ def cost(x: float, scale: float, clip: float) -> float:
 
 
 # ---------------------------------------------------------------- observation rows
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_path_errors(ctrl, scales, lim, b, i, o, k):  # pragma: no cover - compiled
     o[k] = clipped(ctrl[b, i, _YE] / scales[_S_ERR], lim)
     o[k + 1] = clipped(ctrl[b, i, _XE] / scales[_S_ERR], lim)
     return k + 2
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_heading_error(ctrl, lim, b, i, o, k):  # pragma: no cover - compiled
     o[k] = clipped(math.sin(ctrl[b, i, _PSIT]), lim)
     o[k + 1] = clipped(math.cos(ctrl[b, i, _PSIT]), lim)
     return k + 2
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_heading_to_path(eta, ctrl, lim, b, i, o, k):  # pragma: no cover - compiled
     htp = eta[b, i, 2] - ctrl[b, i, _CHID]
     o[k] = clipped(math.sin(htp), lim)
@@ -160,13 +159,13 @@ def obs_heading_to_path(eta, ctrl, lim, b, i, o, k):  # pragma: no cover - compi
     return k + 2
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_surge_error(nu, ctrl, scales, lim, b, i, o, k):  # pragma: no cover - compiled
     o[k] = clipped((nu[b, i, 0] - ctrl[b, i, _UD]) / scales[_S_SURGE_ERR], lim)
     return k + 1
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_velocities(nu, scales, lim, b, i, o, k):  # pragma: no cover - compiled
     o[k] = clipped(nu[b, i, 0] / scales[_S_U], lim)
     o[k + 1] = clipped(nu[b, i, 1] / scales[_S_V], lim)
@@ -174,7 +173,7 @@ def obs_velocities(nu, scales, lim, b, i, o, k):  # pragma: no cover - compiled
     return k + 3
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_curvature(seg_b, nseg_b, theta, lookahead, scales, lim, b, i, o, k):  # pragma: no cover
     for m in range(lookahead.shape[0]):
         kappa = curvature_at(seg_b, nseg_b, theta[b, i] + lookahead[m])
@@ -182,7 +181,7 @@ def obs_curvature(seg_b, nseg_b, theta, lookahead, scales, lim, b, i, o, k):  # 
     return k + lookahead.shape[0]
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_formation_error(ctrl, cos_psi, sin_psi, scales, lim, b, i, o, k):  # pragma: no cover
     cp, sp = cos_psi[i], sin_psi[i]
     fx, fy = ctrl[b, i, _FX], ctrl[b, i, _FY]
@@ -191,20 +190,20 @@ def obs_formation_error(ctrl, cos_psi, sin_psi, scales, lim, b, i, o, k):  # pra
     return k + 2
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_path_lags(theta, theta_mean, scales, lim, b, i, o, k):  # pragma: no cover - compiled
     o[k] = clipped((theta[b, 0] - theta[b, i]) / scales[_S_ERR], lim)
     o[k + 1] = clipped((theta_mean - theta[b, i]) / scales[_S_ERR], lim)
     return k + 2
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_leader_rate(ctrl, scales, lim, b, i, o, k):  # pragma: no cover - compiled
     o[k] = clipped(ctrl[b, 0, _TD] / scales[_S_U], lim)
     return k + 1
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_speed_factor(
     seg_b, nseg_b, theta, offsets, lookahead, frame, lim, b, i, o, k
 ):  # pragma: no cover - compiled
@@ -216,7 +215,7 @@ def obs_speed_factor(
     return k + lookahead.shape[0]
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_neighbours(eta, nu, cos_psi, sin_psi, scales, lim, b, i, o, k):  # pragma: no cover
     cp, sp = cos_psi[i], sin_psi[i]
     u, v = nu[b, i, 0], nu[b, i, 1]
@@ -239,21 +238,21 @@ def obs_neighbours(eta, nu, cos_psi, sin_psi, scales, lim, b, i, o, k):  # pragm
     return k
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_last_action(last_action, lim, b, i, o, k):  # pragma: no cover - compiled
     o[k] = clipped(last_action[b, i, 0], lim)
     o[k + 1] = clipped(last_action[b, i, 1], lim)
     return k + 2
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_disturbance_estimate(ctrl, scales, lim, b, i, o, k):  # pragma: no cover - compiled
     for j in range(3):
         o[k + j] = clipped(ctrl[b, i, _HU + j] / scales[_S_DIST_U + j], lim)
     return k + 3
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def obs_reference_input(ctrl, limits, lim, b, i, o, k):  # pragma: no cover - compiled
     o[k] = clipped(ctrl[b, i, _TAU_U] / limits[0], lim)
     o[k + 1] = clipped(ctrl[b, i, _TAU_R] / limits[1], lim)
@@ -261,85 +260,85 @@ def obs_reference_input(ctrl, limits, lim, b, i, o, k):  # pragma: no cover - co
 
 
 # ---------------------------------------------------------------- reward rows
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def formation_cost(ctrl, scales, b, i):  # pragma: no cover - compiled
     """min(e_f / 10 m, 10) of vessel i (the formation and team terms)."""
     e_f = math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY])
     return cost(e_f, scales[_S_REWARD_ERR], scales[_S_REWARD_CLIP])
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_cross_track(ctrl, scales, b, i, w):  # pragma: no cover - compiled
     return -w * cost(ctrl[b, i, _YE], scales[_S_REWARD_ERR], scales[_S_REWARD_CLIP])
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_along_track(ctrl, scales, b, i, w):  # pragma: no cover - compiled
     return -w * cost(ctrl[b, i, _XE], scales[_S_REWARD_ERR], scales[_S_REWARD_CLIP])
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_formation(ctrl, scales, b, i, w):  # pragma: no cover - compiled
     return -w * formation_cost(ctrl, scales, b, i)
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_speed(nu, ctrl, scales, b, i, w):  # pragma: no cover - compiled
     u_err = nu[b, i, 0] - ctrl[b, i, _UD]
     return -w * cost(u_err, scales[_S_REWARD_SPEED], scales[_S_REWARD_CLIP])
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_effort(energy_rate, b, i, w):  # pragma: no cover - compiled
     rate = energy_rate[b, i]
     return -w * (rate if rate == rate else 2.0)
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_action_rate(action_change, b, i, w):  # pragma: no cover - compiled
     da0, da1 = action_change[b, i, 0], action_change[b, i, 1]
     return -w * 0.5 * (da0 * da0 + da1 * da1)
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_team(team, b, i, w):  # pragma: no cover - compiled
     return -w * team
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_progress(ctrl, scales, b, i, w):  # pragma: no cover - compiled
     rate = ctrl[b, i, _TD]
     rate = 0.0 if rate != rate else rate / scales[_S_U]
     return w * min(max(rate, scales[_S_PROGRESS_MIN]), scales[_S_PROGRESS_MAX])
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_alive(terminated, b, i, w):  # pragma: no cover - compiled
     return 0.0 if terminated else w
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def reward_termination(terminated, b, i, w):  # pragma: no cover - compiled
     return -w if terminated else 0.0
 
 
 # ---------------------------------------------------------------- termination rows
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def ends_corridor(ctrl, corridor, b, i):  # pragma: no cover - compiled
     return corridor > 0.0 and abs(ctrl[b, i, _YE]) > corridor
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def ends_spin_out(nu, scales, b, i):  # pragma: no cover - compiled
     return abs(nu[b, i, 2]) > scales[_S_SPIN_OUT]
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def ends_overspeed(nu, scales, b, i):  # pragma: no cover - compiled
     return math.hypot(nu[b, i, 0], nu[b, i, 1]) > scales[_S_OVERSPEED]
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def ends_non_finite(eta, nu, mu, b, i):  # pragma: no cover - compiled
     for j in range(3):
         if not (

@@ -1,0 +1,248 @@
+"""The conditions (usv_envs.conditions, docs/model.md#conditions): the ocean current and the
+actuators' effectiveness, as physics, as arguments and as what a Scenario sets per sub-env."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import usv_envs
+from usv_envs import ConfigError, FormationVectorEnv, Scenario, formation_v0
+from usv_envs.conditions import CONDITIONS, current_velocity
+from usv_envs.dynamics import steady_surge_speed
+
+
+class StartAtRest(Scenario):
+    """Every vessel on its structure point at s = 0, heading along the path, at ``speed``."""
+
+    def __init__(self, speed: float = 0.0) -> None:
+        self.speed = speed  # [m/s]
+
+    def initial_state(self, cfg, sim_cfg, path, rng):
+        eta0, nu0 = super().initial_state(cfg, sim_cfg, path, rng)
+        nu0[:, 0] = self.speed
+        return eta0, nu0
+
+
+CALM_FULL = {"sea_state": "calm", "action_mode": "full", "corridor": None, "path": "line"}
+
+
+def _run(actions: np.ndarray, steps: int, **kwargs) -> tuple[np.ndarray, np.ndarray, dict]:
+    """(positions (T, N, 2), body velocities (T, N, 3), last infos) of a rollout."""
+    env = formation_v0.parallel_env(max_cycles=steps, **kwargs)
+    env.reset(seed=0)
+    eta, nu, infos = [], [], None
+    for _ in range(steps):
+        if not env.agents:  # terminated early (a spin-out under a steady torque)
+            break
+        _, _, _, _, infos = env.step(dict(zip(env.agents, actions, strict=True)))
+        eta.append(env.sim.state.eta[0, :, :2].copy())
+        nu.append(env.sim.state.nu[0].copy())
+    return np.array(eta), np.array(nu), infos
+
+
+def test_a_vessel_without_thrust_drifts_with_the_current():
+    """At rest in the water with no input, a vessel moves over ground exactly as the water."""
+    current = current_velocity(0.9, 30.0)
+    zero = np.zeros((3, 2))
+    kwargs = {**CALM_FULL, "scenario": StartAtRest(0.0), "current_speed": 0.9}
+    eta, nu, infos = _run(zero, 200, current_direction=30.0, **kwargs)
+    period = 0.1  # [s]: dt 0.05 x 2 physics steps per env step (full mode)
+    np.testing.assert_array_equal(nu, 0.0)  # no force through the water
+    np.testing.assert_allclose(np.diff(eta, axis=0) / period, np.broadcast_to(current, (199, 3, 2)))
+    for info in infos.values():
+        assert info["speed"] == 0.0
+        assert info["speed_over_ground"] == pytest.approx(0.9, rel=1e-12)
+        np.testing.assert_allclose(info["current"], current, rtol=1e-12)
+
+
+def test_a_moving_vessel_without_thrust_comes_to_rest_in_the_water_and_drifts():
+    kwargs = {**CALM_FULL, "scenario": StartAtRest(3.0), "current_speed": 0.5}
+    eta, nu, infos = _run(np.zeros((3, 2)), 6000, current_direction=-90.0, **kwargs)
+    assert np.abs(nu[-1]).max() < 0.01  # [m/s]: damping has stopped it in the water
+    ground = np.diff(eta[-100:], axis=0).mean(axis=0) / 0.1  # [m/s] over ground
+    np.testing.assert_allclose(ground, np.broadcast_to([0.0, -0.5], (3, 2)), atol=0.01)
+    assert infos["usv_0"]["speed_over_ground"] == pytest.approx(0.5, abs=0.01)
+
+
+def test_a_steady_thrust_gives_the_calm_water_speed_through_the_water():
+    """The hull's kinetics do not see the current: the same thrust gives the same velocities
+    through the water, bit for bit, and the current adds to the motion over ground."""
+    thrust = np.array([[0.5, 0.0]] * 3)  # 3.5 kN, no torque
+    kwargs = {**CALM_FULL, "scenario": StartAtRest(2.0)}
+    calm_eta, calm_nu, _ = _run(thrust, 3000, **kwargs)
+    eta, nu, infos = _run(thrust, 3000, current_speed=1.2, current_direction=45.0, **kwargs)
+    np.testing.assert_array_equal(nu, calm_nu)
+    assert nu[-1, 0, 0] == pytest.approx(steady_surge_speed(3500.0), rel=1e-6)
+    drift = current_velocity(1.2, 45.0) * 0.1 * np.arange(1, 3001)[:, None, None]
+    np.testing.assert_allclose(eta - calm_eta, np.broadcast_to(drift, eta.shape), atol=1e-6)
+    over_ground = math.hypot(*(nu[-1, 0, 0] * np.array([1.0, 0.0]) + current_velocity(1.2, 45.0)))
+    assert infos["usv_0"]["speed_over_ground"] == pytest.approx(over_ground, rel=1e-9)
+
+
+def test_an_effectiveness_of_one_half_halves_the_applied_force_exactly():
+    faults = {"usv_1": {"thrust_effectiveness": 0.5, "torque_effectiveness": 0.5}}
+    env = formation_v0.parallel_env(scenario="random", actuator_faults=faults)
+    env.reset(seed=4)
+    for _ in range(30):
+        _, _, _, _, infos = env.step({a: np.full(2, 0.1) for a in env.agents})
+        np.testing.assert_array_equal(infos["usv_1"]["tau"], 0.5 * infos["usv_1"]["tau_commanded"])
+        np.testing.assert_array_equal(infos["usv_0"]["tau"], infos["usv_0"]["tau_commanded"])
+    np.testing.assert_array_equal(infos["usv_1"]["actuator_effectiveness"], [0.5, 0.5])
+
+
+def test_a_halved_actuator_moves_the_hull_as_half_the_command():
+    """Full mode: the plant under effectiveness 0.5 and action a is the plant under action a/2
+    (the observer, which sees the command, differs; the hull does not)."""
+    faults = {"usv_0": {"thrust_effectiveness": 0.5, "torque_effectiveness": 0.5}}
+    action = np.array([[0.5, 0.25]])
+    kwargs = {"scenario": "random", "action_mode": "full", "n_vessels": 1}
+    eta, nu, _ = _run(action, 40, actuator_faults=faults, **kwargs)
+    half_eta, half_nu, _ = _run(action / 2, 40, **kwargs)
+    assert len(eta) == len(half_eta) > 10
+    np.testing.assert_array_equal(eta[:, 0], half_eta[:, 0])
+    np.testing.assert_array_equal(nu[:, 0], half_nu[:, 0])
+
+
+def test_the_observer_sees_a_lost_thrust_as_lumped_disturbance():
+    """With half the thrust lost on usv_1, the lumped surge disturbance is dominated by half
+    the commanded thrust (the 10 % model error adds about +330 N here), and the observer's
+    estimate tracks it."""
+    faults = {"usv_1": {"thrust_effectiveness": 0.5}}
+    env = formation_v0.parallel_env(sea_state="calm", actuator_faults=faults, max_cycles=400)
+    env.reset(seed=0)
+    for _ in range(400):
+        _, _, _, _, infos = env.step({a: np.zeros(2) for a in env.agents})
+    info = infos["usv_1"]
+    lost = -0.5 * info["tau_commanded"][0]  # [N]
+    assert lost == -3500.0  # the reference saturates its thrust to make up for the loss
+    assert lost < info["disturbance"][0] < lost + 500.0
+    assert info["disturbance_estimate"][0] == pytest.approx(info["disturbance"][0], rel=0.01)
+
+
+class DrawnConditions(usv_envs.RandomScenario):
+    """The random scenario's paths and starts; a current drawn per episode, and on sub-env 1
+    a thrust fault on usv_2."""
+
+    def conditions(self, cfg, env_index, rng):
+        values = super().conditions(cfg, env_index, rng)
+        values["current"] = current_velocity(rng.uniform(0.0, 1.0), rng.uniform(-180.0, 180.0))
+        if env_index == 1:
+            values["effectiveness"][2, 0] = 0.3
+        return values
+
+
+def test_a_scenario_sets_conditions_per_sub_env_and_episode():
+    venv = FormationVectorEnv(3, scenario=DrawnConditions(), max_cycles=5)
+    venv.reset(seed=11)
+    state = venv.sim.state
+    first = state.current.copy()
+    assert len({tuple(c) for c in first}) == 3  # a current of its own per sub-env
+    assert np.all(np.hypot(*first.T) <= 1.0)
+    expected = np.ones((3, 3, 2))
+    expected[1, 2, 0] = 0.3
+    np.testing.assert_array_equal(state.effectiveness, expected)
+    for _ in range(5):  # to the auto-reset: a new episode draws a new current
+        _, _, _, _, infos = venv.step(np.zeros((3, 3, 2)))
+    assert not np.array_equal(state.current, first)
+    np.testing.assert_array_equal(infos["final_info"]["current"][:, 0], first)
+
+
+def test_a_vector_sub_env_with_drawn_conditions_equals_the_single_env():
+    venv = FormationVectorEnv(2, scenario=DrawnConditions(), max_cycles=20)
+    obs, _ = venv.reset(seed=[7, 8])
+    single = formation_v0.parallel_env(scenario=DrawnConditions(), max_cycles=20)
+    s_obs, _ = single.reset(seed=7)
+    np.testing.assert_array_equal(np.stack(list(s_obs.values())), obs[0])
+    actions = np.random.default_rng(0).uniform(-1, 1, (20, 2, 3, 2))
+    for a in actions:
+        obs, rewards, _, _, infos = venv.step(a)
+        s_obs, s_rewards, *_ = single.step(dict(zip(single.agents, a[0], strict=True)))
+        ended = infos.get("final_obs", obs)  # the last step's observation is the new episode's
+        np.testing.assert_array_equal(np.stack(list(s_obs.values())), ended[0])
+        np.testing.assert_array_equal(np.array(list(s_rewards.values())), rewards[0])
+    assert not single.agents and infos["_final"].all()
+
+
+class BadConditions(Scenario):
+    def __init__(self, values) -> None:
+        self.values = values
+
+    def conditions(self, cfg, env_index, rng):
+        rng.standard_normal(5)  # a draw the refusal must undo
+        return self.values if env_index == 2 else {}
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ([1.0, 2.0], "must return a mapping"),
+        ({"wind": [1.0, 0.0]}, "unknown condition 'wind'"),
+        ({"current": [1.0, 0.0, 0.0]}, r"current has shape \(3,\), expected \(2,\)"),
+        ({"current": [np.nan, 0.0]}, "current must be finite"),
+        ({"current": [6.0, 0.0]}, "its speed must be in"),
+        ({"effectiveness": np.full((3, 2), 1.5)}, r"each entry must be in \[0, 1\]"),
+        ({"effectiveness": "half"}, "must be numbers"),
+    ],
+)
+def test_bad_scenario_conditions_are_refused_and_change_nothing(values, message):
+    venv = FormationVectorEnv(3, scenario=BadConditions({}), max_cycles=5)
+    venv.reset(seed=1)
+    before = venv.sim.state.buf.copy()
+    generators = [rng.bit_generator.state for rng in venv._rngs]
+    venv.cfg.scenario.values = values
+    with pytest.raises(ConfigError, match=rf"BadConditions\.conditions for sub-env 2.*{message}"):
+        venv.reset()
+    np.testing.assert_array_equal(venv.sim.state.buf, before)
+    assert [rng.bit_generator.state for rng in venv._rngs] == generators
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"current_speed": -1.0}, "current_speed=-1.0: must be >= 0"),
+        ({"current_speed": 5.5}, "current_speed=5.5: must be <= 5"),
+        ({"current_speed": "fast"}, "current_speed='fast': must be a number"),
+        ({"current_direction": math.inf}, "current_direction=inf: must be finite"),
+        ({"actuator_faults": [0.5]}, "must be a mapping of agent names"),
+        ({"actuator_faults": {"usv_3": {}}}, "'usv_3' is not an agent"),
+        ({"actuator_faults": {"usv_1": 0.5}}, "the spec of usv_1 must be a mapping"),
+        ({"actuator_faults": {"usv_1": {"thrust": 0.5}}}, "unknown key 'thrust'"),
+        ({"actuator_faults": {"usv_1": {"thrust_effectiveness": 1.5}}}, r"must be in \[0, 1\]"),
+        ({"actuator_faults": {"usv_1": {"torque_effectiveness": True}}}, "must be a number"),
+    ],
+)
+def test_bad_condition_arguments_raise_config_errors(kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        formation_v0.parallel_env(**kwargs)
+
+
+def test_condition_arguments_reach_every_env_kind():
+    import gymnasium as gym
+
+    faults = {"usv_0": {"thrust_effectiveness": np.float64(0.25)}}
+    single = gym.make("usv_envs/USVPathFollowing-v0", actuator_faults=faults, current_speed=0.4)
+    _, info = single.reset(seed=0)
+    np.testing.assert_array_equal(info["actuator_effectiveness"], [0.25, 1.0])
+    np.testing.assert_allclose(info["current"], [0.4, 0.0])
+    venv = FormationVectorEnv(2, current_speed=0.4, current_direction=180.0)
+    _, infos = venv.reset(seed=0)
+    np.testing.assert_allclose(
+        infos["current"], np.broadcast_to([-0.4, 0.0], (2, 3, 2)), atol=1e-15
+    )
+
+
+def test_a_fresh_state_holds_every_condition_at_its_default():
+    sim = usv_envs.FormationSim(usv_envs.SimConfig(), n_envs=2)
+    for condition in CONDITIONS:
+        np.testing.assert_array_equal(getattr(sim.state, condition.name), condition.default)
+
+
+def test_the_callers_fault_mapping_is_copied():
+    faults = {"usv_1": {"thrust_effectiveness": 0.5}}
+    env = formation_v0.parallel_env(actuator_faults=faults)
+    faults["usv_1"]["thrust_effectiveness"] = 0.0
+    env.reset(seed=0)
+    assert env.sim.state.effectiveness[0, 1, 0] == 0.5
