@@ -14,13 +14,33 @@ from usv_envs import Scenario, formation_v0
 DOC = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
 
 
-def _example(name: str) -> str:
-    text = DOC.read_text()
+def _example(name: str, doc: Path = DOC) -> str:
+    text = doc.read_text()
     match = re.search(
         rf"<!-- example:{name} -->\n```python\n(.*?)```\n<!-- /example -->", text, re.S
     )
-    assert match, f"docs/architecture.md has no example '{name}'"
+    assert match, f"docs/{doc.name} has no example '{name}'"
     return match[1]
+
+
+def test_conditions_example_draws_a_current_per_episode_and_faults_one_env(capsys):
+    namespace: dict = {"__name__": "example"}
+    exec(compile(_example("conditions"), str(DOC), "exec"), namespace)
+    final, venv = namespace["final"], namespace["venv"]
+    speeds = np.hypot(*np.moveaxis(final["current"][:, 0], -1, 0))
+    assert np.all(speeds <= 1.0) and len(set(speeds.tolist())) == 4
+    ratio = final["tau"][:, 1, 0] / final["tau_commanded"][:, 1, 0]
+    np.testing.assert_allclose(ratio, [1.0, 1.0, 0.3, 1.0])
+    assert not np.array_equal(venv.sim.state.current[:, 0], final["current"][:, 0, 0])
+    assert "usv_1 thrust applied/commanded" in capsys.readouterr().out
+
+
+def test_environment_conditions_example_runs(capsys):
+    namespace: dict = {"__name__": "example"}
+    doc = DOC.parent / "environment.md"
+    exec(compile(_example("conditions", doc), str(doc), "exec"), namespace)
+    np.testing.assert_allclose(namespace["infos"]["usv_1"]["current"], [0.0, 0.5], atol=1e-15)
+    assert "[0.5 1. ]" in capsys.readouterr().out
 
 
 def test_custom_scenario_example_runs(capsys):

@@ -56,8 +56,13 @@ EFFECTIVENESS_KEYS = ("thrust_effectiveness", "torque_effectiveness")  # columns
 def current_velocity(speed: float, direction: float) -> np.ndarray:
     """The earth-frame current (x, y) [m/s] of ``speed`` [m/s] flowing toward ``direction``
     [deg, measured like the heading psi: 0 along +x (east), 90 along +y (north)]."""
-    angle = math.radians(direction)
-    return np.array([speed * math.cos(angle), speed * math.sin(angle)])
+    quarter, rest = divmod(direction, 90.0)
+    if rest == 0.0:  # exact along the axes (cos 90 deg is not 0 in floating point)
+        unit = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[int(quarter) % 4]
+    else:
+        angle = math.radians(direction)
+        unit = (math.cos(angle), math.sin(angle))
+    return np.array([speed * unit[0], speed * unit[1]])
 
 
 def shape_of(condition: Condition, n_vessels: int) -> tuple[int, ...]:

@@ -151,6 +151,14 @@ class EnvConfig:
         return scenario_of(self)
 
     @property
+    def has_conditions(self) -> bool:
+        """Whether an episode can have a condition away from its default: a current or a
+        fault argument, or a scenario with a ``conditions`` method of its own. The infos of
+        such an env report the conditions and the commanded input."""
+        overridden = type(self.scenario_object).conditions is not Scenario.conditions
+        return overridden or self.current_speed != 0.0 or bool(self.actuator_faults)
+
+    @property
     def cycles(self) -> int:
         if self.max_cycles is not None:
             return self.max_cycles

@@ -13,7 +13,6 @@ from pettingzoo import ParallelEnv
 
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, Features
-from usv_envs.envs.info import INFO_VECTOR_SLICES
 from usv_envs.envs.inputs import checked_seed, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
 from usv_envs.envs.scenario import reset_envs, scenario_of, sim_config
@@ -104,10 +103,11 @@ class FormationParallelEnv(ParallelEnv):
 
     Per agent, after ``reset`` and every step (``usv_envs.envs.info`` lists them with units):
     ``time``, ``cross_track_error``, ``along_track_error``, ``formation_error``,
-    ``heading_error``, ``speed``, ``control_energy``, the reward terms ``reward_<term>``
-    (0 after a reset), the arrays ``tau``, ``tau_reference``, ``disturbance``,
-    ``disturbance_estimate`` and ``external_disturbance``, and ``termination_reason`` and
-    ``terminated_by``. With ``diagnostics=False`` only the last two: a training loop that
+    ``heading_error``, ``speed``, ``speed_over_ground``, ``control_energy``, the reward
+    terms ``reward_<term>`` (0 after a reset), the arrays ``tau``, ``tau_reference``,
+    ``disturbance``, ``disturbance_estimate``, ``external_disturbance`` and ``position``
+    (with conditions also ``tau_commanded``, ``current`` and ``actuator_effectiveness``),
+    and ``termination_reason`` and ``terminated_by``. With ``diagnostics=False`` only the last two: a training loop that
     logs nothing else saves the cost of gathering the rest (about 40 % of a step).
 
     ## Arguments
@@ -172,9 +172,11 @@ class FormationParallelEnv(ParallelEnv):
         self._agent_set = frozenset(self.possible_agents)  # keys of a Mapping other than dict
         # Keys of a step's per-agent info dict, in the order _infos fills them.
         self._scalar_keys = self._pipeline.info.keys
-        self._vector_keys = tuple(key for key, _, _ in INFO_VECTOR_SLICES)
-        self._vector_parts = operator.itemgetter(
-            *(slice(lo, hi) for _, lo, hi in INFO_VECTOR_SLICES)
+        slices = self._pipeline.info.vector_slices
+        self._vector_keys = tuple(key for key, _, _ in slices)
+        # Agent i's vector entries, as views of the (N, K) block in one C call each.
+        self._agent_parts = tuple(
+            operator.itemgetter(*((i, slice(lo, hi)) for _, lo, hi in slices)) for i in range(n)
         )
         # numpy ints for the termination entries, made once (immutable, so shared):
         # _codes[c] is code c, _by[i + 1] vessel i (-1: none)
@@ -197,7 +199,7 @@ class FormationParallelEnv(ParallelEnv):
         self._rewards_row = terms[0, :, -1]  # (N,) the summed reward
         self._reason, self._vessel = reason, vessel
         scalars, vectors = self._pipeline.info.buffers
-        self._info_rows, self._info_vectors = scalars[0], vectors[0]
+        self._info_flat, self._info_vectors = scalars[0].reshape(-1), vectors[0]
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Box:
@@ -339,18 +341,20 @@ class FormationParallelEnv(ParallelEnv):
     def _infos(self, code: int, by: int) -> dict[str, dict]:
         """The per-agent info dicts of the step just taken, after a
         step that ended with termination ``code`` caused by vessel ``by`` (-1: none)."""
-        scalar_keys, vector_keys, parts = self._scalar_keys, self._vector_keys, self._vector_parts
+        scalar_keys, vector_keys = self._scalar_keys, self._vector_keys
         reason, vessel = self._codes[code], self._by[by + 1]
+        # The scalars agent after agent: iterating the flat (N K,) block gives numpy scalars,
+        # which are copies (readers such as TorchRL's take their dtype), and each dict takes
+        # exactly its K (zip stops at the keys before it reads on). The per-agent arrays are
+        # views of this step's copy, cut from the (N, K) block without per-agent rows (a
+        # numpy view costs about 0.3 us; there are N + N K' of them otherwise). N agents, N
+        # getters (see step): no zip checks lengths or takes a keyword (see step).
+        scalars = iter(self._info_flat)
+        vectors = self._info_vectors.copy()
         infos = {}
-        # Iterating a row gives numpy scalars, which are copies (readers such as TorchRL's
-        # take their dtype); the per-agent arrays are views of this step's copy. N agents,
-        # N rows (see step), and every row has len(scalar_keys) entries by construction
-        # (tested): no zip checks lengths or takes a keyword (see step).
-        for agent, row, vector in zip(
-            self.possible_agents, self._info_rows, self._info_vectors.copy()
-        ):
-            info = dict(zip(scalar_keys, row))
-            info.update(zip(vector_keys, parts(vector)))
+        for agent, parts in zip(self.possible_agents, self._agent_parts):
+            info = dict(zip(scalar_keys, scalars))
+            info.update(zip(vector_keys, parts(vectors)))
             info["termination_reason"] = reason
             info["terminated_by"] = vessel
             infos[agent] = info
@@ -370,19 +374,13 @@ class FormationParallelEnv(ParallelEnv):
 
     def _reset_infos(self) -> dict[str, dict]:
         """The info dicts after a reset: those of a step (reward entries 0)."""
-        scalars, keys, vectors = self._pipeline.infos(after_step=False)
-        infos = {}
-        for agent, row, vector in zip(self.possible_agents, scalars[0], vectors[0], strict=True):
-            info = dict(zip(keys, row, strict=True))
-            info.update(zip(self._vector_keys, self._vector_parts(vector), strict=True))
-            info.update(self._no_end)
-            infos[agent] = info
-        return infos
+        self._pipeline.infos(after_step=False)  # fills the buffers _infos reads
+        return self._infos(0, -1)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_renderer"] = None
-        for name in ("_obs_rows", "_rewards_row", "_info_rows", "_info_vectors"):
+        for name in ("_obs_rows", "_rewards_row", "_info_flat", "_info_vectors"):
             del state[name]  # pickled apart, the views would stop sharing the buffers
         return state
 

@@ -15,7 +15,7 @@ from usv_envs.control import C
 from usv_envs.envs.features import REWARD_TERMS
 from usv_envs.layout import column_index
 from usv_envs.numba_ext import kernel
-from usv_envs.sim_state import N_RECORD, RECORD
+from usv_envs.sim_state import KIN, N_RECORD, RECORD
 
 # Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.
 INFO_SCALARS = (
@@ -44,37 +44,51 @@ _HEADING, _SPEED, _SOG, _ENERGY = (
 # Every scalar key of a step's info, in the column order of the gathered array.
 INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
 # InfoGatherer's vector block per vessel: the simulator's record (RECORD_FIELDS), then these
-# pairs, in this order.
+# pairs, in this order; the last two (the conditions) only in the block of an env that has
+# conditions (EnvConfig.has_conditions).
 _PAIRS = ("tau_reference", "position", "current", "actuator_effectiveness")
 _REF, _POS, _CURRENT, _EFFECT = (N_RECORD + 2 * k for k in range(len(_PAIRS)))
 N_INFO_VECTOR = N_RECORD + 2 * len(_PAIRS)
 # Vector entries: (key, first, last + 1) columns of the vector block: the input applied to
-# the hull and the input commanded [N, N m], the lumped disturbance the observer targets,
-# the observer's estimate and the sea forces [N, N, N m], the reference controller's input
-# [N, N m], the position [m, earth frame] and the active conditions: the current [m/s,
-# earth frame] and the actuators' effectiveness (thrust, torque) [-].
+# the hull [N, N m], the lumped disturbance the observer targets, the observer's estimate and
+# the sea forces [N, N, N m], the reference controller's input [N, N m], the position [m,
+# earth frame]; with conditions, the input commanded [N, N m] and the active conditions: the
+# current [m/s, earth frame] and the actuators' effectiveness (thrust, torque) [-].
 INFO_VECTOR_SLICES = (
     ("tau", RECORD["tau_u"], RECORD["tau_r"] + 1),
-    ("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1),
     ("disturbance", RECORD["lumped_u"], RECORD["lumped_r"] + 1),
     ("disturbance_estimate", RECORD["hat_u"], RECORD["hat_r"] + 1),
     ("external_disturbance", RECORD["ext_u"], RECORD["ext_r"] + 1),
-    *((key, _REF + 2 * k, _REF + 2 * k + 2) for k, key in enumerate(_PAIRS)),
+    *((key, _REF + 2 * k, _REF + 2 * k + 2) for k, key in enumerate(_PAIRS[:2])),
 )
+CONDITION_VECTOR_SLICES = (
+    ("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1),
+    *((key, _REF + 2 * k, _REF + 2 * k + 2) for k, key in enumerate(_PAIRS) if k >= 2),
+)
+
+
+def vector_slices(with_conditions: bool) -> tuple[tuple[str, int, int], ...]:
+    """The vector entries of an env with or without conditions (EnvConfig.has_conditions)."""
+    return INFO_VECTOR_SLICES + (CONDITION_VECTOR_SLICES if with_conditions else ())
+
+
 _XE, _YE, _PSIT, _FX, _FY = C["x_e"], C["y_e"], C["psi_t"], C["form_x"], C["form_y"]
 _TAU_U, _TAU_R = C["tau_u"], C["tau_r"]  # the reference input
+_COS_PSI, _SIN_PSI = KIN["cos_psi"], KIN["sin_psi"]  # at the current state
 
 
 @kernel
 def gather_info(
-    time, eta, ctrl, nu, energy, record, current, effectiveness, terms, n_terms, out, out_vec
-):  # pragma: no cover - compiled
+    time, eta, ctrl, kin, nu, energy, record, current, effectiveness, terms, n_terms, out,
+    out_vec,
+):  # pragma: no cover - compiled  # fmt: skip
     """out (B, N, len(INFO_SCALARS) + n_terms): the scalars, then the first n_terms columns
     of terms (B, N, T) (n_terms = 0 at reset, when there are no rewards yet); out_vec
-    (B, N, N_INFO_VECTOR): the records, then the reference input, the position and the
-    conditions."""
+    (B, N, N_INFO_VECTOR or _CURRENT): the records, then the reference input, the position
+    and, if out_vec has room for them, the conditions."""
     k0 = len(INFO_SCALARS)
     n_rec = record.shape[2]
+    conditions = out_vec.shape[2] > _CURRENT
     for b in range(ctrl.shape[0]):
         cx, cy = current[b, 0], current[b, 1]
         for i in range(ctrl.shape[1]):
@@ -83,9 +97,10 @@ def gather_info(
                 v[k] = record[b, i, k]
             v[_REF], v[_REF + 1] = ctrl[b, i, _TAU_U], ctrl[b, i, _TAU_R]
             v[_POS], v[_POS + 1] = eta[b, i, 0], eta[b, i, 1]
-            v[_CURRENT], v[_CURRENT + 1] = cx, cy
-            v[_EFFECT], v[_EFFECT + 1] = effectiveness[b, i, 0], effectiveness[b, i, 1]
-            u, w, c, s = nu[b, i, 0], nu[b, i, 1], math.cos(eta[b, i, 2]), math.sin(eta[b, i, 2])
+            if conditions:
+                v[_CURRENT], v[_CURRENT + 1] = cx, cy
+                v[_EFFECT], v[_EFFECT + 1] = effectiveness[b, i, 0], effectiveness[b, i, 1]
+            u, w, c, s = nu[b, i, 0], nu[b, i, 1], kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
             o = out[b, i]
             o[_TIME] = time[b]
             o[_CROSS] = ctrl[b, i, _YE]
@@ -102,11 +117,19 @@ def gather_info(
 class InfoGatherer:
     """The info entries of a (B, N) batch at the current simulation state."""
 
-    def __init__(self, n_envs: int, n_vessels: int, custom_keys: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self,
+        n_envs: int,
+        n_vessels: int,
+        custom_keys: tuple[str, ...] = (),
+        with_conditions: bool = True,
+    ) -> None:
         # The custom reward terms' entries (usv_envs.envs.custom_terms) follow INFO_KEYS.
         self.keys = (*INFO_KEYS, *custom_keys)
+        self.vector_slices = vector_slices(with_conditions)
         self._buf = np.zeros((n_envs, n_vessels, len(self.keys)))
-        self._vec = np.zeros((n_envs, n_vessels, N_INFO_VECTOR))
+        width = N_INFO_VECTOR if with_conditions else _CURRENT
+        self._vec = np.zeros((n_envs, n_vessels, width))
         self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
 
     def gather(self, state, terms: np.ndarray | None) -> tuple[np.ndarray, tuple, np.ndarray]:
@@ -125,6 +148,7 @@ class InfoGatherer:
             state.time,
             state.eta,
             state.ctrl,
+            state.kin,
             state.nu,
             state.energy,
             state.record,

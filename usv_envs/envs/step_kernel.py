@@ -120,8 +120,8 @@ action_buffer_size = size_function(ACTION_BLOCKS, ("n_envs", "n_vessels"))
 
 
 _feature_state = state_picker(
-    "eta", "nu", "mu", "theta", "time", "energy", "ctrl", "record", "segments", "offsets",
-    "current", "effectiveness",
+    "eta", "nu", "mu", "theta", "time", "energy", "ctrl", "kin", "record", "segments",
+    "offsets", "current", "effectiveness",
 )  # fmt: skip
 
 # env_step's status codes. Both refusals come before any write: the call changed nothing.
@@ -203,16 +203,15 @@ def env_step(
         hi,
     )
     st = state_views(buf, n_envs, n_vessels, max_segments)
-    eta, nu, mu, theta, time, energy, ctrl, record, seg, offsets, current, effect = _feature_state(
-        st
-    )
+    (eta, nu, mu, theta, time, energy, ctrl, kin, record, seg, offsets, current,
+     effect) = _feature_state(st)  # fmt: skip
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
     state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets)
     outputs = (obs, terms, reason, vessel)
     compute_features(state, (last_action, energy_rate, change), features, outputs, lo, hi)
     if info_terms >= 0:
         gather_info(
-            time, eta, ctrl, nu, energy, record, current, effect, terms, info_terms, info_out,
-            info_vec,
+            time, eta, ctrl, kin, nu, energy, record, current, effect, terms, info_terms,
+            info_out, info_vec,
         )  # fmt: skip
     return STEP_DONE

@@ -13,7 +13,6 @@ from gymnasium.vector.utils import batch_space
 
 from usv_envs.envs.config import ConfigError, EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
-from usv_envs.envs.info import INFO_VECTOR_SLICES
 from usv_envs.envs.inputs import checked_seeds, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
 from usv_envs.envs.scenario import reset_envs, scenario_of, sim_config
@@ -197,7 +196,7 @@ class FormationVectorEnv(VectorEnv):
         scalars = scalars.copy()  # every entry is a view of this copy or of ``vectors``
         infos: dict[str, Any] = {key: scalars[..., k] for k, key in enumerate(keys)}
         infos["time"] = scalars[:, 0, 0]  # one time per env
-        for key, lo, hi in INFO_VECTOR_SLICES:
+        for key, lo, hi in self._pipeline.info.vector_slices:
             infos[key] = vectors[..., lo:hi]
         infos["termination_reason"] = reason.copy()
         infos["terminated_by"] = np.full(self.num_envs, -1) if vessel is None else vessel.copy()
