@@ -107,8 +107,9 @@ class FormationParallelEnv(ParallelEnv):
     terms ``reward_<term>`` (0 after a reset), the arrays ``tau``, ``tau_reference``,
     ``disturbance``, ``disturbance_estimate``, ``external_disturbance`` and ``position``
     (with conditions also ``tau_commanded``, ``current`` and ``actuator_effectiveness``),
-    and ``termination_reason`` and ``terminated_by``. With ``diagnostics=False`` only the last two: a training loop that
-    logs nothing else saves the cost of gathering the rest (about 40 % of a step).
+    and ``termination_reason`` and ``terminated_by``. With ``diagnostics=False`` only the
+    last two: a training loop that logs nothing else saves the cost of gathering the rest
+    (about 40 % of a step).
 
     ## Arguments
 
