@@ -56,3 +56,37 @@ def test_the_plain_numba_fallback_gives_the_compiled_numbers(tmp_path):
     plain = _run(tmp_path / "plain.npy", USV_ENVS_PLAIN_NUMBA="1", NUMBA_CACHE_DIR=str(cache))
     np.testing.assert_array_equal(plain, compiled)
     assert any((cache / "usv_envs-plain").rglob("*.nbi")), "the plain kernels have their own cache"
+
+
+TRIAL_FAILS = """
+import sys, types, warnings
+broken = types.ModuleType("usv_envs.numba_fast")
+def trial():
+    raise RuntimeError("a numba whose internals changed")
+broken.trial = trial
+sys.modules["usv_envs.numba_fast"] = broken  # what numba_ext imports and tries
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    import usv_envs
+from usv_envs import numba_ext
+from usv_envs.dynamics import steady_surge_speed
+messages = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+print(numba_ext.FAST, numba_ext.PLAIN, numba_ext.COMPILED_GENERATORS, numba_ext.UNCOUNTED)
+print(messages)
+print(round(steady_surge_speed(3400.0), 6), usv_envs.paths.wrap(7.0))
+"""
+
+
+def test_a_failed_trial_of_the_fast_internals_falls_back_with_a_warning(tmp_path):
+    """numba_ext chooses its mode by a trial build of the fast internals at import: any
+    failure there (simulated here by a trial that raises) gives the plain fallback."""
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "0", "USV_ENVS_PLAIN_NUMBA": "0"}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path)
+    proc = subprocess.run(
+        [sys.executable, "-c", TRIAL_FAILS], capture_output=True, text=True, env=env
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    state, messages, numbers = proc.stdout.splitlines()
+    assert state == "False True False {}"
+    assert "cannot use numba's internals" in messages and "internals changed" in messages
+    assert numbers.startswith("8.0") and float(numbers.split()[1]) == pytest.approx(0.716815, 1e-5)

@@ -260,7 +260,8 @@ def test_every_compiled_function_sets_whether_it_counts_references():
 
     if not numba_ext.FAST:
         pytest.skip("only the fast internals switch reference counting off")
-    InlineJitable = numba_ext.InlineJitable
+    from usv_envs.numba_fast import InlineJitable
+
     env = formation_v0.parallel_env(action_mode="residual")
     env.reset(seed=0)
     env.step({a: np.zeros(2) for a in env.agents})

@@ -1,4 +1,5 @@
-"""Everything of usv_envs that reaches into numba's internals, with a plain fallback.
+"""The numba boundary of usv_envs: the decorators every compiled function uses, the fast
+internals when they pass their trial, and a plain fallback.
 
 Speed-ups that depend on how numba lays out arrays and Generators in compiled code, and
 compile-time savings that depend on how it builds, links and counts references in compiled
@@ -45,8 +46,10 @@ reshaped, ``@inlined`` and ``@kernel`` plain ``njit(cache=True)`` (which counts
 references), ``@inline_jitable`` numba's ``register_jitable(inline="always")``, and the sea
 noise is drawn in Python by numpy (:data:`COMPILED_GENERATORS` is False). It gives the same
 numbers, more slowly. It is used when ``USV_ENVS_PLAIN_NUMBA=1`` is set before ``usv_envs``
-is imported, when the internals this module needs are missing from the installed numba, and
-with ``NUMBA_DISABLE_JIT=1`` (then every kernel runs as Python). Its compiled kernels are
+is imported, when the fast internals (:mod:`usv_envs.numba_fast`, the only module that
+touches numba's internals) fail their trial build at import (any exception, from an import
+to a wrong number: a warning says what failed), and with ``NUMBA_DISABLE_JIT=1`` (then every
+kernel runs as Python). Its compiled kernels are
 cached in ``usv_envs-plain`` under ``NUMBA_CACHE_DIR`` (or ``~/.cache``), apart from the fast
 ones.
 """
@@ -59,54 +62,22 @@ import os
 import types as types_module
 import warnings
 
+import numba
 import numpy as np
 from numba import njit
 from numba.core import config
 from numba.extending import register_jitable
 
-
-def _internals_available() -> bool:
-    try:
-        from numba.core import cgutils, types  # noqa: F401
-        from numba.core.registry import CPUDispatcher  # noqa: F401
-        from numba.extending import intrinsic, lower_builtin, type_callable  # noqa: F401
-        from numba.np.arrayobj import populate_array  # noqa: F401
-
-        types.NumPyRandomGeneratorType, types.NumPyRandomBitGeneratorType  # noqa: B018
-    except (ImportError, AttributeError):
-        return False
-    return True
-
-
 PLAIN = os.environ.get("USV_ENVS_PLAIN_NUMBA", "0") not in ("", "0")
-if not PLAIN and not config.DISABLE_JIT and not _internals_available():
-    warnings.warn(
-        "this numba lacks the internals usv_envs uses for speed; using the plain fallback",
-        RuntimeWarning,
-        stacklevel=2,
-    )
-    PLAIN = True
-FAST = not PLAIN and not config.DISABLE_JIT
-if PLAIN and not config.DISABLE_JIT:
-    # numba's disk cache does not see which mode compiled a kernel: the plain one keeps its
-    # own directory, so that neither mode loads the other's kernels.
-    config.CACHE_DIR = os.path.join(
-        config.CACHE_DIR or os.path.join(os.path.expanduser("~"), ".cache"), "usv_envs-plain"
-    )
-# Compiled code can rebuild Generators from addresses (else the noise is drawn in Python).
-COMPILED_GENERATORS = FAST
-
-
+FAST = False  # set below, once the fast internals have passed their trial
 # The jit options of compiled code that counts no references (see the module docstring), and
 # of code that does. Every compiled function of the package sets one: a function that sets
 # neither is compiled with the setting of whichever caller compiles it first. Neither builds
 # numba's C wrapper, the entry for C callers and first-class function values, which the
 # package has none of (numba builds one for every compiled function unless told not to).
-UNCOUNTED = {"_nrt": False, "no_cfunc_wrapper": True} if FAST else {}
-COUNTED = {"_nrt": True, "no_cfunc_wrapper": True} if FAST else {}
-# The options of an inlined law: LLVM inlines it (forceinline), and it has no entry for Python
-# or C callers (the wrappers are what they would call).
-_INLINED_OPTIONS = {"nopython": True, "forceinline": True, "no_cpython_wrapper": True, **UNCOUNTED}
+# Empty in the plain fallback (numba's defaults); see the end of this module.
+UNCOUNTED: dict = {}
+COUNTED: dict = {}
 # Every @kernel, for the test of their signatures.
 KERNELS: list = []
 
@@ -171,7 +142,7 @@ def kernel(function):
     return compiled
 
 
-def _renamed(function, suffix: str):
+def renamed(function, suffix: str):
     """``function`` under another qualified name: numba's disk cache files a function by its
     name and keys entries on neither options nor wrappers, so the twin needs its own name."""
     twin = types_module.FunctionType(
@@ -186,38 +157,15 @@ def _renamed(function, suffix: str):
     return twin
 
 
-if FAST:
-    from numba.core.registry import CPUDispatcher
-
-    class InlinedLaw(CPUDispatcher):
-        """A compiled law for compiled callers; Python calls go to its wrapped twin."""
-
-        _python_twin = None
-
-        def __call__(self, *args, **kwargs):
-            # Without a Python wrapper, numba's own dispatch would jump to a null entry.
-            if self._python_twin is None:
-                twin = _renamed(self.py_func, "python_entry")
-                self._python_twin = jit(**COUNTED)(twin)
-            return self._python_twin(*args, **kwargs)
-
-    class InlineJitable(CPUDispatcher):
-        """Copied by numba into each compiled caller; a plain function to Python."""
-
-        def __call__(self, *args, **kwargs):
-            return self.py_func(*args, **kwargs)
-
-
 def inlined(function):
     """Compile ``function`` as a law that compiled callers inline (see the module docstring).
 
     Called from Python, it runs compiled all the same (a twin with numba's wrappers)."""
     if config.DISABLE_JIT:
         return function
-    if PLAIN:
+    if not FAST:
         return jit()(function)
-    law = InlinedLaw(py_func=function, locals={}, targetoptions=dict(_INLINED_OPTIONS))
-    return cached(law)
+    return _fast.inlined(function)
 
 
 def inline_jitable(function):
@@ -232,13 +180,12 @@ def inline_jitable(function):
     """
     if config.DISABLE_JIT:
         return function
-    if PLAIN:
+    if not FAST:
         return register_jitable(inline="always")(function)
-    options = {"nopython": True, "inline": "always"}
-    return InlineJitable(py_func=function, locals={}, targetoptions=options)
+    return _fast.inline_jitable(function)
 
 
-def borrowed_block(buf, offset, shape):
+def _plain_borrowed_block(buf, offset, shape):
     """``buf[offset : offset + prod(shape)]`` (a flat C-contiguous array) seen as a
     C-contiguous array of ``shape``.
 
@@ -266,9 +213,14 @@ _BY_ADDRESS: dict[int, np.random.Generator] = {}
 
 def generator_addresses(rng: np.random.Generator) -> np.ndarray:
     """The (N_ADDRESS,) uint64 row of ``rng``'s bit generator (see ADDRESS_FIELDS)."""
-    c = rng.bit_generator.ctypes
     if not COMPILED_GENERATORS:
-        _BY_ADDRESS[c.state_address] = rng
+        _BY_ADDRESS[rng.bit_generator.ctypes.state_address] = rng
+    return address_row(rng)
+
+
+def address_row(rng: np.random.Generator) -> np.ndarray:
+    """:func:`generator_addresses` without keeping ``rng`` for the plain fallback."""
+    c = rng.bit_generator.ctypes
     as_int = [ctypes.cast(f, ctypes.c_void_p).value for f in (c.next_uint64, c.next_uint32)]
     next_double = ctypes.cast(c.next_double, ctypes.c_void_p).value
     row = [c.state_address, c.state.value, *as_int, next_double, c.bit_generator.value]
@@ -285,93 +237,44 @@ def _python_draw_normals(rng: np.random.Generator, out: np.ndarray, start: int, 
     out[start:stop] = rng.standard_normal(stop - start)
 
 
-@inline_jitable
-def _compiled_draw_normals(rng, out, start, stop):  # pragma: no cover - compiled
-    for k in range(start, stop):
-        out[k] = rng.standard_normal()
+def _try_fast_internals():
+    """The fast internals module if it imports and passes its trial, else None (with a
+    warning naming what failed)."""
+    try:
+        from usv_envs import numba_fast
 
-
-if FAST:
-    from numba.core import cgutils, types
-    from numba.extending import intrinsic, lower_builtin, type_callable
-    from numba.np.arrayobj import populate_array
-
-    @type_callable(borrowed_block)
-    def _type_borrowed_block(context):  # pragma: no cover - compiled
-        # Typed and lowered as a builtin: an inlined overload ran numba's front end on its
-        # implementation at every call site (75 in the kernels of one env step).
-        def typer(buf, offset, shape):
-            if not (isinstance(buf, types.Array) and buf.ndim == 1 and buf.layout == "C"):
-                return None
-            if not isinstance(shape, types.UniTuple) or not isinstance(shape.dtype, types.Integer):
-                return None
-            if not isinstance(offset, types.Integer):
-                return None
-            return types.Array(buf.dtype, len(shape), "C")
-
-        return typer
-
-    @lower_builtin(borrowed_block, types.Array, types.Integer, types.UniTuple)
-    def _lower_borrowed_block(context, builder, signature, args):  # pragma: no cover
-        buf_ty, offset_ty, shape_ty = signature.args
-        result = signature.return_type
-        ndim = result.ndim
-        src = context.make_array(buf_ty)(context, builder, value=args[0])
-        intp = types.intp
-        start = context.cast(builder, args[1], offset_ty, intp)
-        dims = [
-            context.cast(builder, d, shape_ty.dtype, intp)
-            for d in cgutils.unpack_tuple(builder, args[2], ndim)
-        ]
-        itemsize = context.get_abi_sizeof(context.get_data_type(buf_ty.dtype))
-        strides = [context.get_constant(intp, itemsize)]
-        for d in reversed(dims[1:]):
-            strides.insert(0, builder.mul(strides[0], d))
-        dst = context.make_array(result)(context, builder)
-        populate_array(
-            dst,
-            data=cgutils.gep_inbounds(builder, src.data, start),
-            shape=dims,
-            strides=strides,
-            itemsize=context.get_constant(intp, itemsize),
-            meminfo=None,
+        numba_fast.trial()
+    except Exception as exc:  # any failure of numba's internals: the plain fallback
+        warnings.warn(
+            f"usv_envs cannot use numba's internals with this numba ({numba.__version__}): "
+            f"{type(exc).__name__}: {str(exc)[:200]}; using the plain fallback (the same "
+            "numbers, more slowly)",
+            RuntimeWarning,
+            stacklevel=3,
         )
-        return dst._getvalue()
+        return None
+    return numba_fast
 
-    @intrinsic
-    def _compiled_generator_at(typingctx, row):  # pragma: no cover - compiled
-        """The np.random.Generator whose bit generator has the address row ``row`` (uint64)."""
-        gen_type = types.NumPyRandomGeneratorType("generator")
-        bit_type = types.NumPyRandomBitGeneratorType("bit_generator")
-        sig = gen_type(row)
 
-        def codegen(context, builder, signature, args):
-            arr = context.make_array(signature.args[0])(context, builder, value=args[0])
-            uintp = context.get_value_type(types.uintp)
-
-            def field(k):
-                ptr = cgutils.gep_inbounds(builder, arr.data, k)
-                return builder.bitcast(builder.load(ptr), uintp)
-
-            bit = cgutils.create_struct_proxy(bit_type)(context, builder)
-            bit.parent = cgutils.get_null_value(bit.parent.type)
-            bit.state_address = field(0)
-            bit.state = field(1)
-            bit.fnptr_next_uint64 = field(2)
-            bit.fnptr_next_uint32 = field(3)
-            bit.fnptr_next_double = field(4)
-            bit.bit_generator = field(5)
-            gen = cgutils.create_struct_proxy(gen_type)(context, builder)
-            gen.bit_generator = bit._getvalue()
-            gen.meminfo = cgutils.get_null_value(gen.meminfo.type)  # owns nothing
-            gen.parent = cgutils.get_null_value(gen.parent.type)
-            return gen._getvalue()
-
-        return sig, codegen
-
-    generator_at = _compiled_generator_at
-    draw_normals = _compiled_draw_normals
+_fast = None if PLAIN or config.DISABLE_JIT else _try_fast_internals()
+FAST = _fast is not None
+PLAIN = not FAST and not config.DISABLE_JIT
+if PLAIN:
+    # numba's disk cache does not see which mode compiled a kernel: the plain one keeps its
+    # own directory, so that neither mode loads the other's kernels.
+    config.CACHE_DIR = os.path.join(
+        config.CACHE_DIR or os.path.join(os.path.expanduser("~"), ".cache"), "usv_envs-plain"
+    )
+# Compiled code can rebuild Generators from addresses (else the noise is drawn in Python).
+COMPILED_GENERATORS = FAST
+if FAST:
+    UNCOUNTED.update(_fast.UNCOUNTED)
+    COUNTED.update(_fast.COUNTED)
+    borrowed_block = _fast.borrowed_block
+    generator_at = _fast.generator_at
+    draw_normals = _fast.draw_normals
 else:
+    borrowed_block = _plain_borrowed_block
     if not config.DISABLE_JIT:
         register_jitable(borrowed_block)
     generator_at = _python_generator_at
