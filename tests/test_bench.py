@@ -68,7 +68,7 @@ def test_ppo_share_runs_the_shipped_residual_config():
 
 
 def test_bench_compile_times_a_fresh_process():
-    from training import bench_compile
+    from benchmarks import bench_compile
 
     # The default cache (warm after the rest of the suite, or compiled here once).
     times = bench_compile._run(bench_compile._SINGLE, "", plain=False)
@@ -78,7 +78,7 @@ def test_bench_compile_times_a_fresh_process():
 
 
 def test_bench_soa_layouts_integrate_the_same_plant():
-    from training import bench_soa
+    from benchmarks import bench_soa
 
     # main() first checks both layouts against usv_envs.dynamics.plant_rk4 (to 1e-9)
     result = bench_soa.main(["--vessels", "7", "--steps", "3", "--reps", "1", "--envs", "2"])

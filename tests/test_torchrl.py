@@ -82,7 +82,7 @@ def test_missing_torchrl_is_one_clear_import_error(monkeypatch):
 
 
 def test_throughput_benchmark_runs():
-    from training.bench_frameworks import bench_torchrl
+    from benchmarks.bench_frameworks import bench_torchrl
 
     result = bench_torchrl(4, blocks=1, calls=2)
     assert result["torchrl_env_vessel_steps_per_s"] > 0 and result["ratio"] > 0

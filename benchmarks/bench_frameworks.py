@@ -1,6 +1,6 @@
 """Throughput of the TorchRL env against the raw vector env, and of BenchMARL's MAPPO.
 
-``python -m training.bench_frameworks [--envs 1024] [--frames 60000]`` (the ``[benchmarl]``
+``python -m benchmarks.bench_frameworks [--envs 1024] [--frames 60000]`` (the ``[benchmarl]``
 extra). Prints JSON:
 
 - ``torchrl``: vessel-steps/s of ``FormationVectorEnv.step(diagnostics=False)`` and of

@@ -1,6 +1,6 @@
 """Start-up time of a fresh process: with an empty numba cache (compiling) and a warm one.
 
-``python -m training.bench_compile [--repeat 2] [--plain]`` prints JSON. Each run is a new
+``python -m benchmarks.bench_compile [--repeat 2] [--plain]`` prints JSON. Each run is a new
 Python process that imports ``usv_envs``, builds ``formation_v0.parallel_env()``, resets it
 and takes one step, timing each part; ``cold`` runs use a fresh ``NUMBA_CACHE_DIR``, the
 ``warm`` run reuses the last cold run's cache. ``vector_cold`` does the same for a 4-env

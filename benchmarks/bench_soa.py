@@ -1,6 +1,6 @@
 """Does a structure-of-arrays physics pay? The bare plant's RK4 in two memory layouts.
 
-``python -m training.bench_soa [--vessels 3072] [--steps 50] [--reps 7]`` prints JSON: ns per
+``python -m benchmarks.bench_soa [--vessels 3072] [--steps 50] [--reps 7]`` prints JSON: ns per
 vessel and physics step (best of ``reps``, the variants taking turns) of
 
 - ``shipped_plant_rk4``: :func:`usv_envs.dynamics.plant_rk4`'s kernel;

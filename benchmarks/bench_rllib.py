@@ -1,6 +1,6 @@
 """RLlib sample throughput of the formation env with 0, 1, 2, ... env runners.
 
-``python -m training.bench_rllib [--runners 0,1,2] [--iterations 4]``: for each runner count
+``python -m benchmarks.bench_rllib [--runners 0,1,2] [--iterations 4]``: for each runner count
 it builds the MAPPO algorithm of ``usv-envs train --framework rllib`` (PPO config [residual])
 on a local Ray, trains a few iterations, and reports vessel-steps sampled per second of
 sampling time (RLlib's ``env_runner_sampling_timer``) and per second of wall time (sampling
