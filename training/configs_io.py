@@ -6,7 +6,7 @@ import math
 from pathlib import Path as FsPath
 from typing import Any
 
-from usv_envs.envs.config import short_repr
+from usv_envs.envs.config import EnvConfig, short_repr
 
 SECTION_KEYS = {"n_envs", "env", "policy", "policy_kwargs", "normalize", "hyperparams"}
 RUN_KEYS = {"algo", "action_mode", "seed", "framework", "num_env_runners"}  # a saved run
@@ -110,8 +110,6 @@ def _yaml_problem(exc: Exception) -> str:
 
 
 def validate_section(section: Any, where: str, mode: str | None) -> dict[str, Any]:
-    from usv_envs.envs.config import EnvConfig
-
     if not isinstance(section, dict):
         raise ConfigFileError(f"{where} must be a mapping")
     allowed = SECTION_KEYS | (RUN_KEYS if mode is None else set())
@@ -210,18 +208,6 @@ def resolve_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
         if key in out:
             out[key] = as_schedule(out[key])
     return out
-
-
-def save_yaml(path: FsPath, data: dict[str, Any], append: bool = False) -> None:
-    """Write ``data`` (``append``: as one more entry of a YAML list), atomically."""
-    from training.run_files import write_text_atomically
-
-    yaml = _yaml()
-    text = yaml.safe_dump([data] if append else data, sort_keys=False)
-    path = FsPath(path)
-    if append and path.is_file():
-        text = path.read_text() + text
-    write_text_atomically(path, text)
 
 
 def check_hyperparams(hyperparams: dict[str, Any], where: str) -> None:

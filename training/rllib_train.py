@@ -22,10 +22,11 @@ import time
 from pathlib import Path as FsPath
 from typing import Any
 
-from training.configs_io import ConfigFileError, save_yaml
+from training.configs_io import ConfigFileError
 from training.run_files import (
     interruptible,
     prepare_new_run_dir,
+    save_yaml,
     saving,
     signals_held,
     write_text_atomically,

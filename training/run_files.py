@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path as FsPath
 from typing import Any
 
-from training.configs_io import ConfigFileError
+from training.configs_io import ConfigFileError, _yaml
 
 RUN_MARKERS = ("config.yaml", "model.zip", "command.txt", "train_log.yaml")
 
@@ -132,3 +132,13 @@ def prepare_new_run_dir(out: FsPath, overwrite: bool) -> None:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigFileError(f"--out {out}: {exc.strerror or exc}") from None
+
+
+def save_yaml(path: FsPath, data: dict[str, Any], append: bool = False) -> None:
+    """Write ``data`` (``append``: as one more entry of a YAML list), atomically."""
+    yaml = _yaml()
+    text = yaml.safe_dump([data] if append else data, sort_keys=False)
+    path = FsPath(path)
+    if append and path.is_file():
+        text = path.read_text() + text
+    write_text_atomically(path, text)

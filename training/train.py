@@ -28,11 +28,11 @@ from training.configs_io import (
     one_line,
     parse_rate,
     resolve_schedules,
-    save_yaml,
 )
 from training.run_files import (
     interruptible,
     prepare_new_run_dir,
+    save_yaml,
     signals_held,
     write_text_atomically,
 )

@@ -56,17 +56,15 @@ ones.
 
 from __future__ import annotations
 
-import ctypes
-import hashlib
 import os
-import types as types_module
 import warnings
 
 import numba
 import numpy as np
-from numba import njit
 from numba.core import config
 from numba.extending import register_jitable
+
+from usv_envs.numba_base import N_ADDRESS, address_row, jit
 
 PLAIN = os.environ.get("USV_ENVS_PLAIN_NUMBA", "0") not in ("", "0")
 FAST = False  # set below, once the fast internals have passed their trial
@@ -82,56 +80,6 @@ COUNTED: dict = {}
 KERNELS: list = []
 
 
-def package_stamp(root: str | None = None) -> str:
-    """A digest of the source of every module of the package (under ``root``)."""
-    root = os.path.dirname(os.path.abspath(__file__)) if root is None else root
-    digest = hashlib.sha256()
-    for folder, subfolders, files in os.walk(root):
-        subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
-        for name in sorted(f for f in files if f.endswith(".py")):
-            path = os.path.join(folder, name)
-            digest.update(os.path.relpath(path, root).encode() + b"\0")
-            with open(path, "rb") as source:
-                digest.update(source.read())
-    return digest.hexdigest()
-
-
-# numba files a cached function under its own source file's stamp, so a kernel whose law
-# (inlined from another file) changed would load stale code; the package's compiled
-# functions are filed under the stamp of the whole package instead.
-PACKAGE_STAMP = package_stamp()
-
-
-def cached(dispatcher):
-    """``dispatcher`` with numba's disk cache, its entries valid while no source file of the
-    package changes (numba's own cache checks the function's file only). With a numba whose
-    cache classes differ, numba's own cache."""
-    if config.DISABLE_JIT:
-        return dispatcher
-    try:
-        from numba.core.caching import FunctionCache
-
-        cache = FunctionCache(dispatcher.py_func)
-        index = cache._cache_file
-        index._source_stamp = (index._source_stamp, PACKAGE_STAMP)
-    except (ImportError, AttributeError, TypeError):  # pragma: no cover - another numba
-        dispatcher.enable_caching()
-        return dispatcher
-    dispatcher._cache = cache
-    return dispatcher
-
-
-def jit(**options):
-    """``numba.njit(**options)``, cached on disk with :func:`cached`."""
-
-    def decorate(function):
-        if config.DISABLE_JIT:
-            return function
-        return cached(njit(**options)(function))
-
-    return decorate
-
-
 def kernel(function):
     """``function`` compiled (and cached) as a kernel that counts no references: it must
     allocate no array, return no array, and take no Generator (see the module docstring)."""
@@ -140,21 +88,6 @@ def kernel(function):
     compiled = jit(**UNCOUNTED)(function)
     KERNELS.append(compiled)
     return compiled
-
-
-def renamed(function, suffix: str):
-    """``function`` under another qualified name: numba's disk cache files a function by its
-    name and keys entries on neither options nor wrappers, so the twin needs its own name."""
-    twin = types_module.FunctionType(
-        function.__code__,
-        function.__globals__,
-        function.__name__,
-        function.__defaults__,
-        function.__closure__,
-    )
-    twin.__qualname__ = f"{function.__qualname__}.{suffix}"
-    twin.__module__ = function.__module__
-    return twin
 
 
 def inlined(function):
@@ -202,11 +135,6 @@ def _plain_borrowed_block(buf, offset, shape):
     return buf[offset : offset + size].reshape(shape)
 
 
-# Columns of an address row, in the order of numba's bit-generator data model.
-ADDRESS_FIELDS = ("state_address", "state", "next_uint64", "next_uint32", "next_double", "bitgen")
-N_ADDRESS = len(ADDRESS_FIELDS)
-
-
 # Without compiled Generators, Python finds each Generator by its address.
 _BY_ADDRESS: dict[int, np.random.Generator] = {}
 
@@ -216,15 +144,6 @@ def generator_addresses(rng: np.random.Generator) -> np.ndarray:
     if not COMPILED_GENERATORS:
         _BY_ADDRESS[rng.bit_generator.ctypes.state_address] = rng
     return address_row(rng)
-
-
-def address_row(rng: np.random.Generator) -> np.ndarray:
-    """:func:`generator_addresses` without keeping ``rng`` for the plain fallback."""
-    c = rng.bit_generator.ctypes
-    as_int = [ctypes.cast(f, ctypes.c_void_p).value for f in (c.next_uint64, c.next_uint32)]
-    next_double = ctypes.cast(c.next_double, ctypes.c_void_p).value
-    row = [c.state_address, c.state.value, *as_int, next_double, c.bit_generator.value]
-    return np.array(row, dtype=np.uint64)
 
 
 def _python_generator_at(row: np.ndarray) -> np.random.Generator:

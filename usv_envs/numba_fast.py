@@ -11,6 +11,8 @@ its plain fallback instead, with a warning; nothing here is used then.
 
 from __future__ import annotations
 
+import types as types_module
+
 import numpy as np
 from numba import njit
 from numba.core import cgutils, types
@@ -18,7 +20,7 @@ from numba.core.registry import CPUDispatcher
 from numba.extending import intrinsic, lower_builtin, type_callable
 from numba.np.arrayobj import populate_array
 
-from usv_envs import numba_ext
+from usv_envs.numba_base import address_row, cached, jit
 
 # The jit options of compiled code that counts no references, and of code that does (see
 # numba_ext's docstring); neither builds numba's C wrapper.
@@ -29,6 +31,21 @@ COUNTED = {"_nrt": True, "no_cfunc_wrapper": True}
 INLINED_OPTIONS = {"nopython": True, "forceinline": True, "no_cpython_wrapper": True, **UNCOUNTED}
 
 
+def _renamed(function, suffix: str):
+    """``function`` under another qualified name: numba's disk cache files a function by its
+    name and keys entries on neither options nor wrappers, so the twin needs its own name."""
+    twin = types_module.FunctionType(
+        function.__code__,
+        function.__globals__,
+        function.__name__,
+        function.__defaults__,
+        function.__closure__,
+    )
+    twin.__qualname__ = f"{function.__qualname__}.{suffix}"
+    twin.__module__ = function.__module__
+    return twin
+
+
 class InlinedLaw(CPUDispatcher):
     """A compiled law for compiled callers; Python calls go to its wrapped twin."""
 
@@ -37,8 +54,8 @@ class InlinedLaw(CPUDispatcher):
     def __call__(self, *args, **kwargs):
         # Without a Python wrapper, numba's own dispatch would jump to a null entry.
         if self._python_twin is None:
-            twin = numba_ext.renamed(self.py_func, "python_entry")
-            self._python_twin = numba_ext.jit(**COUNTED)(twin)
+            twin = _renamed(self.py_func, "python_entry")
+            self._python_twin = jit(**COUNTED)(twin)
         return self._python_twin(*args, **kwargs)
 
 
@@ -52,7 +69,7 @@ class InlineJitable(CPUDispatcher):
 def inlined(function):
     """``function`` as an LLVM-inlined law (numba_ext.inlined), cached."""
     law = InlinedLaw(py_func=function, locals={}, targetoptions=dict(INLINED_OPTIONS))
-    return numba_ext.cached(law)
+    return cached(law)
 
 
 def inline_jitable(function):
@@ -175,11 +192,11 @@ def _trial_kernel(buf, row, out):  # pragma: no cover - compiled
 def trial() -> None:
     """Compile (or load) and run a kernel that uses every internal of this module; raise
     if anything differs from numpy's numbers."""
-    kernel = numba_ext.cached(njit(**UNCOUNTED)(_trial_kernel))
+    kernel = cached(njit(**UNCOUNTED)(_trial_kernel))
     buf = np.arange(10.0)
     rng, twin = np.random.default_rng(7), np.random.default_rng(7)
     out = np.zeros(5)
-    stride = kernel(buf, numba_ext.address_row(rng), out)
+    stride = kernel(buf, address_row(rng), out)
     expected = twin.standard_normal(5)
     if stride != 24 or buf[7] != 5.0 or not np.array_equal(out, expected):
         raise RuntimeError(f"the trial kernel gave stride {stride}, {buf[7]}, {out}")

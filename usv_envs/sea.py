@@ -31,6 +31,13 @@ from usv_envs.numba_ext import (
 )
 
 CALIBRATIONS = ("calibrated", "literal_deg", "literal_rad")
+# The env's sea_state argument: name -> (calibration, whether the sea acts).
+SEA_STATES = {
+    "calm": ("calibrated", False),
+    "paper": ("calibrated", True),
+    "paper_literal": ("literal_deg", True),
+    "paper_literal_rad": ("literal_rad", True),
+}
 
 _DEG = math.pi / 180.0
 # Literal reading of eq. (27-28) in acceleration units (docs/model.md#corrections, C2): PSD q

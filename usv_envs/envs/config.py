@@ -11,18 +11,14 @@ import numpy as np
 
 from usv_envs.conditions import MAX_CURRENT_SPEED
 from usv_envs.envs.config_checks import Checker, ConfigError, plain, short_repr
-from usv_envs.envs.custom_terms import CUSTOM_TERM_KEYS
+from usv_envs.envs.custom_terms import CUSTOM_TERM_KEYS, check_terms
+from usv_envs.envs.scenario import scenario_of
 from usv_envs.envs.scenario_base import Scenario
-from usv_envs.envs.terms import REWARDS, WEIGHT_KEYS
+from usv_envs.envs.terms import REWARDS, WEIGHT_KEYS, observation_names
 from usv_envs.params import MODEL_ERROR_SIDES, OFFSET_FRAMES, RD_SOURCES
+from usv_envs.sea import SEA_STATES
 
 SCENARIOS = ("paper", "random")
-SEA_STATES = {  # name -> (calibration, enabled)
-    "calm": ("calibrated", False),
-    "paper": ("calibrated", True),
-    "paper_literal": ("literal_deg", True),
-    "paper_literal_rad": ("literal_rad", True),
-}
 ACTION_MODES = ("full", "residual")
 RENDER_MODES = ("human", "rgb_array")
 
@@ -146,8 +142,6 @@ class EnvConfig:
     @property
     def scenario_object(self) -> Scenario:
         """The :class:`Scenario` behind ``scenario`` (a built-in name or an instance)."""
-        from usv_envs.envs.scenario import scenario_of
-
         return scenario_of(self)
 
     @property
@@ -255,9 +249,6 @@ class EnvConfig:
         check.offsets("formation", self.n_vessels)
         check.limits()
         check.path("path")
-        from usv_envs.envs.custom_terms import check_terms
-        from usv_envs.envs.terms import observation_names
-
         why = check_terms(self, observation_names(self))
         if why is not None:
             raise ConfigError(why)

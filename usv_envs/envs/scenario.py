@@ -8,16 +8,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from usv_envs.conditions import checked_conditions
-from usv_envs.envs.config import SEA_STATES, ConfigError, EnvConfig
+from usv_envs.envs.config_checks import ConfigError
 from usv_envs.envs.scenario_base import Scenario
 from usv_envs.formation_sim import PAPER_OFFSETS, FormationSim, SimConfig, default_offsets
 from usv_envs.path_library import waypoint_path
 from usv_envs.paths import Path
 from usv_envs.scenarios import PAPER_NU0, build_config
+from usv_envs.sea import SEA_STATES
+
+if TYPE_CHECKING:
+    from usv_envs.envs.config import EnvConfig
 
 RANDOM_TAIL = 3000.0  # the last leg continues this far past the final waypoint [m]
 
