@@ -246,3 +246,23 @@ def test_the_callers_fault_mapping_is_copied():
     faults["usv_1"]["thrust_effectiveness"] = 0.0
     env.reset(seed=0)
     assert env.sim.state.effectiveness[0, 1, 0] == 0.5
+
+
+@pytest.mark.parametrize("current", [(0.0, 0.0), (0.6, -0.3)])
+def test_the_env_integrates_the_plant_the_property_tests_test(current):
+    """One physics step of the closed-loop kernel under a held input moves the hull as the
+    plant-only RK4 (dynamics.plant_rk4, which the property tests check) does: the same laws,
+    to rounding (the kernel turns cos/sin(psi) by series between RK4 stages)."""
+    from usv_envs.dynamics import plant_rk4
+
+    config = usv_envs.scenarios.build_config(disturbance=False, path="line")
+    sim = usv_envs.FormationSim(config, n_envs=1)
+    eta0 = np.array([[[0.0, 5.0, 0.3], [10.0, -3.0, -0.2], [5.0, 1.0, 1.0]]])
+    nu0 = np.array([[[6.0, 0.4, 0.05], [8.0, -0.2, -0.02], [3.0, 0.1, 0.2]]])
+    condition = {"current": np.array(current), "effectiveness": np.ones((3, 2))}
+    sim.reset([np.random.default_rng(0)], eta0, nu0, conditions=[condition])
+    tau = np.array([[[3000.0, 2000.0], [-1000.0, 500.0], [6000.0, -8000.0]]])
+    sim.step(tau, False, 1, [np.random.default_rng(0)])
+    eta, nu = plant_rk4(eta0[0], nu0[0], tau[0], config.dt, 1, config.plant, current=current)
+    np.testing.assert_allclose(sim.state.eta[0], eta, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.state.nu[0], nu, rtol=0, atol=1e-12)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from usv_envs.control import C, reference_control
-from usv_envs.dynamics import body_acceleration
+from usv_envs.dynamics import body_acceleration, earth_velocity
 from usv_envs.guidance import path_parameter_rate_body
 from usv_envs.numba_ext import inlined
 from usv_envs.observer import observer_rate
@@ -159,9 +159,9 @@ def derivative(
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
     m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
     x_e = cd * (y[_X] - x_d) + sd * (y[_Y] - y_d)  # eq. (4)
-    k[stage, _X] = u * cp - v * sp + current[0]  # eq. (1), plus the drift
-    k[stage, _Y] = u * sp + v * cp + current[1]
-    k[stage, _PSI] = r
+    k[stage, _X], k[stage, _Y], k[stage, _PSI] = earth_velocity(
+        cp, sp, u, v, r, current[0], current[1]
+    )
     k[stage, _U] = du
     k[stage, _V] = dv
     k[stage, _R] = dr

@@ -1,5 +1,8 @@
 """3-DOF vessel kinematics and kinetics (docs/model.md#vessel-model), and a plant-only RK4.
 
+The env's right-hand side (:func:`usv_envs.closed_loop.derivative`) calls the same two laws,
+:func:`earth_velocity` and :func:`body_acceleration`, that :func:`plant_rk4` integrates.
+
 The scalar functions are compiled with numba and inlined into the batched closed-loop kernel
 (:mod:`usv_envs.simulator`); :func:`plant_rk4` integrates the bare plant on arrays with any
 leading batch axes and is what the physics tests check.
@@ -45,15 +48,25 @@ def body_acceleration(
 
 
 @inlined
-def kinematics(psi: float, u: float, v: float, r: float) -> tuple[float, float, float]:
-    """eta_dot of eq. (1): x_dot, y_dot [m/s], psi_dot [rad/s] (x east, y north)."""
-    c = math.cos(psi)
-    s = math.sin(psi)
-    return u * c - v * s, u * s + v * c, r
+def earth_velocity(
+    cp: float, sp: float, u: float, v: float, r: float, cx: float, cy: float
+) -> tuple[float, float, float]:
+    """eta_dot of eq. (1) with the current's drift (docs/model.md#conditions): x_dot, y_dot
+    [m/s], psi_dot [rad/s] from cos/sin(psi) (cp, sp), the velocities through the water
+    u, v [m/s], r [rad/s] and the earth-frame current (cx, cy) [m/s] (x east, y north)."""
+    return u * cp - v * sp + cx, u * sp + v * cp + cy, r
+
+
+@inlined
+def kinematics(
+    psi: float, u: float, v: float, r: float, cx: float, cy: float
+) -> tuple[float, float, float]:
+    """:func:`earth_velocity` at the heading psi [rad]."""
+    return earth_velocity(math.cos(psi), math.sin(psi), u, v, r, cx, cy)
 
 
 @jit(**COUNTED)
-def _plant_rk4(eta, nu, tau, tau_e, dt, n_steps, p):  # pragma: no cover - compiled
+def _plant_rk4(eta, nu, tau, tau_e, dt, n_steps, p, cx, cy):  # pragma: no cover - compiled
     out_eta = eta.copy()
     out_nu = nu.copy()
     h2 = 0.5 * dt
@@ -63,17 +76,23 @@ def _plant_rk4(eta, nu, tau, tau_e, dt, n_steps, p):  # pragma: no cover - compi
         tu, tr = tau[b, 0], tau[b, 1]
         eu, ev, er = tau_e[b, 0], tau_e[b, 1], tau_e[b, 2]
         for _ in range(n_steps):
-            k1 = kinematics(psi, u, v, r)
+            k1 = kinematics(psi, u, v, r, cx, cy)
             a1 = body_acceleration(p, u, v, r, tu, tr, eu, ev, er)
-            k2 = kinematics(psi + h2 * k1[2], u + h2 * a1[0], v + h2 * a1[1], r + h2 * a1[2])
+            k2 = kinematics(
+                psi + h2 * k1[2], u + h2 * a1[0], v + h2 * a1[1], r + h2 * a1[2], cx, cy
+            )
             a2 = body_acceleration(
                 p, u + h2 * a1[0], v + h2 * a1[1], r + h2 * a1[2], tu, tr, eu, ev, er
             )
-            k3 = kinematics(psi + h2 * k2[2], u + h2 * a2[0], v + h2 * a2[1], r + h2 * a2[2])
+            k3 = kinematics(
+                psi + h2 * k2[2], u + h2 * a2[0], v + h2 * a2[1], r + h2 * a2[2], cx, cy
+            )
             a3 = body_acceleration(
                 p, u + h2 * a2[0], v + h2 * a2[1], r + h2 * a2[2], tu, tr, eu, ev, er
             )
-            k4 = kinematics(psi + dt * k3[2], u + dt * a3[0], v + dt * a3[1], r + dt * a3[2])
+            k4 = kinematics(
+                psi + dt * k3[2], u + dt * a3[0], v + dt * a3[1], r + dt * a3[2], cx, cy
+            )
             a4 = body_acceleration(
                 p, u + dt * a3[0], v + dt * a3[1], r + dt * a3[2], tu, tr, eu, ev, er
             )
@@ -97,6 +116,7 @@ def plant_rk4(
     n_steps: int = 1,
     params: VesselParams | None = None,
     tau_e: np.ndarray | None = None,
+    current: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[np.ndarray, np.ndarray]:
     """Integrate the bare plant with RK4 under constant inputs.
 
@@ -108,6 +128,8 @@ def plant_rk4(
         n_steps: number of steps.
         params: plant parameters (Table 1 by default).
         tau_e: constant disturbance [N, N, N m], shape (..., 3); zero by default.
+        current: constant earth-frame ocean current (x, y) [m/s]; ``nu`` is then the
+            velocity through the water (docs/model.md#conditions).
 
     Returns:
         (eta, nu) after ``n_steps`` steps, with the input shapes.
@@ -127,6 +149,8 @@ def plant_rk4(
         float(dt),
         int(n_steps),
         params,
+        float(current[0]),
+        float(current[1]),
     )
     return out_eta.reshape(*batch, 3), out_nu.reshape(*batch, 3)
 
