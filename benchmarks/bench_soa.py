@@ -55,7 +55,7 @@ def plant_rk4_aos(state, tu, tr, dt, n_steps, p, trig):  # pragma: no cover - co
                 v = y[4] + (c * ks[s - 1, 4] if s else 0.0)
                 r = y[5] + (c * ks[s - 1, 5] if s else 0.0)
                 if trig:
-                    dx, dy, dpsi = kinematics(psi, u, v, r)
+                    dx, dy, dpsi = kinematics(psi, u, v, r, 0.0, 0.0)
                 else:
                     dx, dy, dpsi = u, v, r
                 du, dv, dr = body_acceleration(p, u, v, r, tu[lane], tr[lane], 0.0, 0.0, 0.0)
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     tu, tr = tau[:, 0].copy(), tau[:, 1].copy()
 
     aos = np.ascontiguousarray(soa.T)  # (L, 6)
-    shipped = np.hstack(_plant_rk4(eta, nu, tau, zero, dt, steps, p))
+    shipped = np.hstack(_plant_rk4(eta, nu, tau, zero, dt, steps, p, 0.0, 0.0))
     for kernel, state in ((plant_rk4_aos, aos.copy()), (plant_rk4_soa, soa.copy())):
         kernel(state, tu, tr, dt, steps, p, True)
         rows = state if state.shape[0] == n else state.T
@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
 
     per = 1e9 / (n * steps)  # ns per vessel and physics step
     runs = {
-        "shipped_plant_rk4": lambda: _plant_rk4(eta, nu, tau, zero, dt, steps, p),
+        "shipped_plant_rk4": lambda: _plant_rk4(eta, nu, tau, zero, dt, steps, p, 0.0, 0.0),
         "aos_vessel_major": lambda: plant_rk4_aos(aos.copy(), tu, tr, dt, steps, p, True),
         "soa_stage_major": lambda: plant_rk4_soa(soa.copy(), tu, tr, dt, steps, p, True),
         "aos_vessel_major_no_trig": lambda: plant_rk4_aos(aos.copy(), tu, tr, dt, steps, p, False),

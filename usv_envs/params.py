@@ -124,8 +124,19 @@ def controller_params(
     return params
 
 
+# The model error of docs/model.md#model-uncertainty: the erroneous model's factors on the
+# masses and on the damping (the defaults of every argument that sets them).
+MASS_FACTOR = 0.9
+DAMPING_FACTOR = 1.1
+# The actuator limits, defaults of every argument that sets them: |tau_u| [N], |tau_r| [N m].
+MAX_THRUST = ControllerParams._field_defaults["max_thrust"]
+MAX_TORQUE = ControllerParams._field_defaults["max_torque"]
+
+
 def model_pair(
-    side: str = "controller", mass_factor: float = 0.9, damping_factor: float = 1.1
+    side: str = "controller",
+    mass_factor: float = MASS_FACTOR,
+    damping_factor: float = DAMPING_FACTOR,
 ) -> tuple[VesselParams, VesselParams]:
     """(plant, controller model) for a model-error reading (docs/model.md#model-uncertainty).
 

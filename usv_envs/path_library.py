@@ -12,6 +12,8 @@ import numpy as np
 
 from usv_envs.paths import Path, wrap
 
+PAPER_START = (-1000.0, 200.0)  # where the paper's paths start [m]
+
 
 def paper_path(tail: float = 3500.0) -> Path:
     """The paper's path as rebuilt in docs/model.md#reference-paths: a line, an S of two
@@ -22,18 +24,18 @@ def paper_path(tail: float = 3500.0) -> Path:
     """
     quarter = 100.0 * math.pi  # a quarter circle of radius 200 m
     pieces = [(300.0, 0.0), (quarter, 1 / 200), (quarter, -1 / 200), (tail, 0.0, math.radians(30))]
-    return Path.from_pieces((-1000.0, 200.0), 0.0, pieces, name="paper")
+    return Path.from_pieces(PAPER_START, 0.0, pieces, name="paper")
 
 
 def uturn_path(tail: float = 3500.0) -> Path:
     """The second reading of the paper's path (docs/model.md#reference-paths): 700 m east, a
     CCW semicircle of R = 200 m, a -30 deg kink."""
     pieces = [(700.0, 0.0), (200.0 * math.pi, 1 / 200), (tail, 0.0, math.radians(-30))]
-    return Path.from_pieces((-1000.0, 200.0), 0.0, pieces, name="uturn")
+    return Path.from_pieces(PAPER_START, 0.0, pieces, name="uturn")
 
 
 def line_path(
-    start: Sequence[float] = (-1000.0, 200.0), heading: float = 0.0, length: float = 5000.0
+    start: Sequence[float] = PAPER_START, heading: float = 0.0, length: float = 5000.0
 ) -> Path:
     """A straight line from ``start`` [m] with ``heading`` [rad]."""
     return Path.from_pieces(start, heading, [(length, 0.0)], name="line")

@@ -8,12 +8,19 @@ from collections.abc import Sequence
 import numpy as np
 
 from usv_envs.formation_sim import PAPER_OFFSETS, SimConfig, default_offsets
-from usv_envs.params import controller_params, model_pair
-from usv_envs.path_library import make_path
+from usv_envs.params import (
+    DAMPING_FACTOR,
+    MASS_FACTOR,
+    MAX_THRUST,
+    MAX_TORQUE,
+    controller_params,
+    model_pair,
+)
+from usv_envs.path_library import PAPER_START, make_path
 from usv_envs.paths import Path
 from usv_envs.sea import sea_params
 
-PAPER_ETA0 = (-1000.0, 200.0, 0.0)  # all vessels start here [m, m, rad]
+PAPER_ETA0 = (*PAPER_START, 0.0)  # all vessels start here [m, m, rad]
 PAPER_NU0 = (10.0, 0.0, 0.0)  # [m/s, m/s, rad/s]
 PAPER_HORIZON = 500.0  # [s]
 
@@ -29,14 +36,14 @@ def build_config(
     calibration: str = "calibrated",
     sea_scale: float = 1.0,
     model_error_side: str = "controller",
-    mass_factor: float = 0.9,
-    damping_factor: float = 1.1,
+    mass_factor: float = MASS_FACTOR,
+    damping_factor: float = DAMPING_FACTOR,
     observer: bool = True,
     heading_law: str = "corrected",
     rd_source: str = "analytic",
     sync_gain: float = 0.0,
-    max_thrust: float = 7000.0,
-    max_torque: float = 30000.0,
+    max_thrust: float = MAX_THRUST,
+    max_torque: float = MAX_TORQUE,
     **gains: float,
 ) -> SimConfig:
     """A :class:`SimConfig` from the options of docs/model.md (defaults: the paper scenario).

@@ -15,7 +15,15 @@ from usv_envs.envs.custom_terms import CUSTOM_TERM_KEYS, check_terms
 from usv_envs.envs.scenario import scenario_of
 from usv_envs.envs.scenario_base import Scenario
 from usv_envs.envs.terms import REWARDS, WEIGHT_KEYS, observation_names
-from usv_envs.params import MODEL_ERROR_SIDES, OFFSET_FRAMES, RD_SOURCES
+from usv_envs.params import (
+    DAMPING_FACTOR,
+    MASS_FACTOR,
+    MAX_THRUST,
+    MAX_TORQUE,
+    MODEL_ERROR_SIDES,
+    OFFSET_FRAMES,
+    RD_SOURCES,
+)
 from usv_envs.sea import SEA_STATES
 
 SCENARIOS = ("paper", "random")
@@ -54,8 +62,8 @@ class EnvConfig:
     model_error: str = _arg(
         "controller", "which side carries the model error: `controller`, `plant`, `none`"
     )
-    mass_factor: float = _arg(0.9, "mass factor of the erroneous model")
-    damping_factor: float = _arg(1.1, "damping factor of the erroneous model")
+    mass_factor: float = _arg(MASS_FACTOR, "mass factor of the erroneous model")
+    damping_factor: float = _arg(DAMPING_FACTOR, "damping factor of the erroneous model")
     observer: bool = _arg(True, "the reference controller uses the disturbance observer")
     sync_gain: float = _arg(0.0, "reference controller's coordination gain k_s [1/s]")
     rd_source: str = _arg("analytic", "desired yaw rate: `analytic`, `prefilter` or `numerical`")
@@ -63,8 +71,8 @@ class EnvConfig:
     residual_scale: float | tuple[float, float] = _arg(
         0.2, "residual range as a fraction of the limits; one value or (thrust, torque)"
     )
-    max_thrust: float = _arg(7000.0, "actuator limit abs(tau_u) [N]")
-    max_torque: float = _arg(30000.0, "actuator limit abs(tau_r) [N m]")
+    max_thrust: float = _arg(MAX_THRUST, "actuator limit abs(tau_u) [N]")
+    max_torque: float = _arg(MAX_TORQUE, "actuator limit abs(tau_r) [N m]")
     actuator_faults: Any = _arg(
         None,
         "per-vessel actuator effectiveness in [0, 1], applied / commanded: "
