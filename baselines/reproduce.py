@@ -16,7 +16,9 @@ from baselines.figures import save_figures
 from baselines.metrics import finite_or_none, vessel_metrics
 from baselines.policies import ReferencePolicy
 from baselines.rollout import Trajectory, rollout
-from usv_envs.scenarios import PAPER_HORIZON, build_config, paper_initial_state
+from usv_envs import EnvConfig, PaperScenario
+from usv_envs.params import MAX_THRUST, MAX_TORQUE
+from usv_envs.scenarios import PAPER_HORIZON, build_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,8 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="how r_d and its derivative are obtained (docs/model.md#heading-law)",
     )
     parser.add_argument("--heading-law", choices=("corrected", "printed"), default="corrected")
-    parser.add_argument("--max-torque", type=float, default=30000.0, help="|tau_r| limit [N m]")
-    parser.add_argument("--max-thrust", type=float, default=7000.0, help="|tau_u| limit [N]")
+    parser.add_argument("--max-torque", type=float, default=MAX_TORQUE, help="|tau_r| limit [N m]")
+    parser.add_argument("--max-thrust", type=float, default=MAX_THRUST, help="|tau_u| limit [N]")
     parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
 
 
@@ -119,7 +121,10 @@ def run(args: argparse.Namespace) -> tuple[Trajectory, dict[str, object]]:
         max_thrust=args.max_thrust,
         max_torque=args.max_torque,
     )
-    eta0, nu0 = paper_initial_state(config.n_vessels)
+    # The paper's task: its start (every vessel at the path's start with its heading, 10 m/s)
+    # is the one PaperScenario gives the envs.
+    task = EnvConfig(n_vessels=config.n_vessels, scenario="paper", path=args.path)
+    eta0, nu0 = PaperScenario().initial_state(task, config, config.path, None)
     traj = rollout(config, args.seed, args.horizon, eta0, nu0, ReferencePolicy())
     metrics = {"vessels": vessel_metrics(traj), "config": config_dict(args)}
     return traj, finite_or_none(metrics)

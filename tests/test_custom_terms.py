@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import usv_envs
 from usv_envs import (
     TERMINATION_REASONS,
     ConfigError,
@@ -261,3 +262,59 @@ def test_a_termination_term_of_the_wrong_kind_is_named(term, match):
 def test_bad_termination_terms_are_refused_at_construction(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         formation_v0.parallel_env(**kwargs)
+
+
+def _speed_over_ten(ctx):
+    return np.hypot(ctx.sim.state.nu[..., 0], ctx.sim.state.nu[..., 1]) / 10.0
+
+
+def _slow(ctx):
+    return -np.abs(ctx.sim.state.nu[..., 0] - 8.0)
+
+
+def _far(ctx):
+    return np.abs(ctx.sim.ctrl("y_e")) > 1.0
+
+
+class _TaskScenario(usv_envs.RandomScenario):
+    """A task in one file: the random draws plus terms of its own."""
+
+    def observation_terms(self, cfg):
+        return [usv_envs.ObservationTerm("speed_over_ten", _speed_over_ten)]
+
+    def reward_terms(self, cfg):
+        return [usv_envs.RewardTerm("slow", _slow, weight=0.5)]
+
+    def termination_terms(self, cfg):
+        return [usv_envs.TerminationTerm("off_track", _far)]
+
+
+def test_a_scenario_brings_its_own_terms_to_every_env_kind():
+    env = formation_v0.parallel_env(scenario=_TaskScenario(), reward_terms=[])
+    obs, infos = env.reset(seed=0)
+    assert env.observation_names[-1] == "speed_over_ten"
+    assert env.termination_reasons[-1] == "off_track"
+    assert "reward_slow" in infos["usv_0"]
+    np.testing.assert_allclose(obs["usv_0"][-1], _speed_over_ten_of(env)[0], rtol=1e-6)
+    venv = usv_envs.FormationVectorEnv(2, scenario=_TaskScenario())
+    vobs, _ = venv.reset(seed=0)
+    assert vobs.shape[-1] == env.observation_space("usv_0").shape[0]
+    # The starts scatter by up to 30 m: the 1 m off-track condition ends the first step.
+    *_, terminations, _, infos = venv.step(np.zeros((2, 3, 2)))
+    assert terminations.all()
+    assert [venv.termination_reasons[c] for c in infos["termination_reason"]] == ["off_track"] * 2
+
+
+def _speed_over_ten_of(env):
+    nu = env.sim.state.nu[0]
+    return np.hypot(nu[:, 0], nu[:, 1]) / 10.0
+
+
+class _BadTerms(usv_envs.RandomScenario):
+    def reward_terms(self, cfg):
+        return usv_envs.RewardTerm("slow", _slow)  # one term, not a list
+
+
+def test_a_scenario_whose_terms_are_not_a_list_is_refused():
+    with pytest.raises(usv_envs.ConfigError, match=r"_BadTerms\.reward_terms must return a list"):
+        formation_v0.parallel_env(scenario=_BadTerms())

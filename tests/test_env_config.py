@@ -1,5 +1,6 @@
 """Constructor arguments are validated at construction."""
 
+import numpy as np
 import pytest
 
 from usv_envs import formation_v0
@@ -81,3 +82,26 @@ def test_each_reward_term_has_its_weight_argument():
     expected = ["termination_penalty" if t == "termination" else f"w_{t}" for t in REWARD_TERMS]
     assert list(WEIGHT_KEYS) == expected
     assert set(WEIGHT_KEYS) <= set(EnvConfig.keys())
+
+
+def test_random_scenario_options_are_the_random_arguments():
+    """RandomScenario(legs=...) and the flat random_* arguments are one declaration: the same
+    option gives the same episodes, and a bad option is refused either way."""
+    from usv_envs import ConfigError, RandomScenario, formation_v0
+    from usv_envs.envs.scenario import RANDOM_OPTIONS
+
+    flat = formation_v0.parallel_env(scenario="random", random_legs=(2, 2), random_speed=(5, 6))
+    task = formation_v0.parallel_env(scenario=RandomScenario(legs=(2, 2), speed=(5, 6)))
+    o1, _ = flat.reset(seed=3)
+    o2, _ = task.reset(seed=3)
+    for agent in flat.agents:
+        np.testing.assert_array_equal(o1[agent], o2[agent])
+    assert flat.sim.paths[0].n_segments == task.sim.paths[0].n_segments == 3
+    names = [f"random_{name}" for name, _, _ in RANDOM_OPTIONS]
+    assert [k for k in EnvConfig.keys() if k.startswith("random_")] == names
+    with pytest.raises(ConfigError, match=r"RandomScenario turn=\(0, 180\)"):
+        RandomScenario(turn=(0, 180))
+    with pytest.raises(ConfigError, match="random_turn="):
+        formation_v0.parallel_env(scenario="random", random_turn=(0, 180))
+    with pytest.raises(ConfigError, match=r"pass RandomScenario\(radius=...\)"):
+        formation_v0.parallel_env(scenario=RandomScenario(), random_radius=(200, 300))

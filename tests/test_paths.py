@@ -116,13 +116,13 @@ def _project_numpy(path, point, offset, frame, s_range):
 
 
 def test_compiled_projection_equals_the_numpy_search_bit_for_bit():
-    from usv_envs.envs.config import EnvConfig
+    from usv_envs import RandomScenario
     from usv_envs.envs.scenario import random_path
 
     rng = np.random.default_rng(0)
-    cfg = EnvConfig.from_kwargs({"scenario": "random"})
+    scenario = RandomScenario()
     for trial in range(40):
-        path = random_path(cfg, rng) if trial % 4 else paper_path()
+        path = random_path(scenario, rng) if trial % 4 else paper_path()
         point = rng.uniform(-1500, 1500, 2)
         offset = tuple(rng.uniform(-100, 100, 2))
         frame = ("earth", "path")[trial % 2]

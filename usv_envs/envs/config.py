@@ -12,7 +12,13 @@ import numpy as np
 from usv_envs.conditions import MAX_CURRENT_SPEED
 from usv_envs.envs.config_checks import Checker, ConfigError, plain, short_repr
 from usv_envs.envs.custom_terms import CUSTOM_TERM_KEYS, check_terms
-from usv_envs.envs.scenario import scenario_of
+from usv_envs.envs.scenario import (
+    RANDOM_DEFAULTS,
+    RANDOM_OPTIONS,
+    RandomScenario,
+    check_random_options,
+    scenario_of,
+)
 from usv_envs.envs.scenario_base import Scenario
 from usv_envs.envs.terms import REWARDS, WEIGHT_KEYS, observation_names
 from usv_envs.params import (
@@ -97,13 +103,12 @@ class EnvConfig:
     lookahead: tuple[float, ...] = _arg(
         (0.0, 25.0, 50.0, 100.0, 200.0), "distances of the curvature preview [m]"
     )
-    random_legs: tuple[int, int] = _arg((3, 5), "random paths: number of legs (low, high)")
-    random_leg_length: tuple[float, float] = _arg((300.0, 700.0), "random paths: leg length [m]")
-    random_turn: tuple[float, float] = _arg((20.0, 110.0), "random paths: corner turn [deg]")
-    random_radius: tuple[float, float] = _arg((150.0, 400.0), "random paths: corner radius [m]")
-    random_position_spread: float = _arg(30.0, "random starts: position scatter [m]")
-    random_heading_spread: float = _arg(30.0, "random starts: heading scatter [deg]")
-    random_speed: tuple[float, float] = _arg((6.0, 10.0), "random starts: surge speed [m/s]")
+    # The random scenario's options (random_legs, ..., random_speed): one argument per row of
+    # envs/scenario.py::RANDOM_OPTIONS, with the row's default and meaning.
+    for _name, _default, _meaning in RANDOM_OPTIONS:
+        __annotations__[f"random_{_name}"] = type(_default).__name__
+        vars()[f"random_{_name}"] = _arg(_default, _meaning)
+    del _name, _default, _meaning
     render_mode: str | None = _arg(None, "`rgb_array`, `human` or None")
     diagnostics: bool = _arg(True, "per-step info diagnostics; False: termination entries only")
     num_threads: int = _arg(1, "numba threads over sub-envs (vector env); keep 1 beside torch")
@@ -151,6 +156,11 @@ class EnvConfig:
     def scenario_object(self) -> Scenario:
         """The :class:`Scenario` behind ``scenario`` (a built-in name or an instance)."""
         return scenario_of(self)
+
+    def terms(self, kind: str) -> tuple:
+        """The custom terms of ``kind`` (``observation_terms``, ``reward_terms`` or
+        ``termination_terms``): the argument's, then the scenario's own."""
+        return getattr(self, kind) + tuple(getattr(self.scenario_object, kind)(self))
 
     @property
     def has_conditions(self) -> bool:
@@ -235,8 +245,6 @@ class EnvConfig:
         check.number("current_direction", -1e4)
         check.at_most("current_direction", 1e4, "degrees")
         check.actuator_faults(self.n_vessels)
-        check.number("random_position_spread", 0.0)
-        check.number("random_heading_spread", 0.0)
         check.integer("decimation", 1, optional=True)
         check.integer("num_threads", 1)
         import numba
@@ -245,11 +253,8 @@ class EnvConfig:
         check.integer("max_cycles", 1, optional=True)
         if self.dt > 1.0:
             check.fail("dt", "physics step above 1 s is too coarse for this vessel (0.05 s)")
-        check.interval("random_legs", 2, 100, integer=True)
-        check.interval("random_leg_length", 1.0)
-        check.interval("random_turn", 0.0, 170.0)
-        check.interval("random_radius", 1.0)
-        check.interval("random_speed", 0.0, 20.0)
+        check_random_options(check, lambda option: f"random_{option}")
+        self._check_random_scenario_options()
         for name in ("observer", "observe_disturbance_estimate", "observe_coordination"):
             check.boolean(name)
         check.boolean("diagnostics")
@@ -260,6 +265,18 @@ class EnvConfig:
         why = check_terms(self, observation_names(self))
         if why is not None:
             raise ConfigError(why)
+
+    def _check_random_scenario_options(self) -> None:
+        """A RandomScenario instance brings its own options: the random_* arguments must
+        then stay at their defaults (one place sets them)."""
+        if not isinstance(self.scenario, RandomScenario):
+            return
+        for name, default in RANDOM_DEFAULTS.items():
+            if getattr(self, f"random_{name}") != default:
+                raise ConfigError(
+                    f"random_{name} is an option of the scenario=RandomScenario(...) given: "
+                    f"pass RandomScenario({name}=...) instead"
+                )
 
     def _choices(self) -> list[tuple[str, Sequence[str]]]:
         choices = [] if isinstance(self.scenario, Scenario) else [("scenario", SCENARIOS)]

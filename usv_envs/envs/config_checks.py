@@ -62,8 +62,6 @@ LIMITS = (
     ("sea_scale", 1e3, "times the paper's sea"),
     ("corridor", 1e5, "metres"),
     ("error_obs_scale", 1e5, "metres"),
-    ("random_position_spread", 1e4, "metres"),
-    ("random_heading_spread", 180.0, "degrees"),
     ("max_thrust", 1e8, "N"),
     ("max_torque", 1e9, "N m"),
     ("sync_gain", 1e3, "1/s"),
@@ -74,11 +72,12 @@ LIMITS = (
 class Checker:
     """The checks of :meth:`EnvConfig.validate`, each raising ConfigError on ``config``."""
 
-    def __init__(self, config: Any) -> None:  # an EnvConfig
+    def __init__(self, config: Any, label: str = "") -> None:  # an EnvConfig
         self.config = config
+        self.label = label  # before the name in messages (e.g. "RandomScenario ")
 
     def fail(self, name: str, why: str) -> None:
-        raise ConfigError(f"{name}={short_repr(getattr(self.config, name))}: {why}")
+        raise ConfigError(f"{self.label}{name}={short_repr(getattr(self.config, name))}: {why}")
 
     def value(self, name: str) -> Any:
         return getattr(self.config, name)

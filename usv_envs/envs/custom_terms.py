@@ -103,10 +103,16 @@ def check_terms(config: Any, builtin_names: list[str]) -> str | None:
         RewardTerm: set(REWARD_TERMS),
         TerminationTerm: set(TERMINATION_REASONS),
     }
+    scenario = config.scenario_object
     for kind, cls in _KINDS:
         terms = getattr(config, kind)
         if not isinstance(terms, tuple) or isinstance(terms, _TERM_TYPES):
             return f"{kind} must be a list or tuple of {cls.__name__}, got {terms!r:.60}"
+        own = getattr(scenario, kind)(config)  # the scenario's own terms follow the argument's
+        if not isinstance(own, tuple | list) or isinstance(own, _TERM_TYPES):
+            where = f"{type(scenario).__name__}.{kind}"
+            return f"{where} must return a list or tuple of {cls.__name__}, got {own!r:.60}"
+        terms = terms + tuple(own)
         names = taken[cls]
         for term in terms:
             if not isinstance(term, cls):
@@ -156,9 +162,9 @@ class CustomTerms:
     """The custom terms of one env (B envs x N vessels), evaluated after the built-in ones."""
 
     def __init__(self, config: Any, n_envs: int, first_entry: int) -> None:
-        self.observations = config.observation_terms
-        self.rewards = config.reward_terms
-        self.terminations = config.termination_terms
+        self.observations = config.terms("observation_terms")
+        self.rewards = config.terms("reward_terms")
+        self.terminations = config.terms("termination_terms")
         self.first_entry = first_entry  # observation column of the first custom entry
         self.names = [e for term in self.observations for e in term.entries]
         self.reward_keys = tuple(f"reward_{term.name}" for term in self.rewards)

@@ -23,6 +23,7 @@ from usv_envs.paths import KAPPA, Path
 
 if TYPE_CHECKING:
     from usv_envs.envs.config import EnvConfig
+    from usv_envs.envs.custom_terms import ObservationTerm, RewardTerm, TerminationTerm
     from usv_envs.formation_sim import SimConfig
 
 
@@ -100,6 +101,20 @@ class Scenario:
         return argument_conditions(
             cfg.n_vessels, cfg.current_speed, cfg.current_direction, cfg.actuator_faults
         )
+
+    def observation_terms(self, cfg: EnvConfig) -> Sequence[ObservationTerm]:
+        """The scenario's own observation entries, after those of the ``observation_terms``
+        argument (default: none). A task in one file: a scenario's draws and its terms."""
+        return ()
+
+    def reward_terms(self, cfg: EnvConfig) -> Sequence[RewardTerm]:
+        """The scenario's own reward terms, after those of the ``reward_terms`` argument."""
+        return ()
+
+    def termination_terms(self, cfg: EnvConfig) -> Sequence[TerminationTerm]:
+        """The scenario's own termination conditions, after the ``termination_terms``
+        argument's."""
+        return ()
 
     def initial_path_parameters(
         self, cfg: EnvConfig, sim_cfg: SimConfig, path: Path, eta0: np.ndarray
