@@ -19,9 +19,10 @@ from usv_envs.observer import observer_rate
 from usv_envs.params import ControllerParams
 from usv_envs.paths import base_point, offset_path_frame, offset_point
 from usv_envs.sea import sea_advance
-from usv_envs.sim_state import DYN, KIN
+from usv_envs.sim_state import DYN, KIN, NOISE_AT
 
 FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
+_SEA_NOISE = NOISE_AT["sea"]
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
 _MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
@@ -176,14 +177,16 @@ def derivative(
 @inlined
 def sea_samples(sea_p, sea, noise, b, i, row, te):  # pragma: no cover - compiled
     """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance the wave
-    filters sea[b, i] by dt with the unit normals of noise row ``row`` of env b."""
+    filters sea[b, i] by dt with the unit normals of noise row ``row`` of env b (its ``sea``
+    block, sim_state.NOISE_BLOCKS)."""
     if not sea_p.enabled:
         return
     for j in range(3):
         te[0, j] = sea_p.force_gain[j] * sea[b, i, j, 1] + sea_p.force_bias[j]
     for half in range(2):
         for j in range(3):
-            e0 = noise[b, row, i, half, j, 0]
-            e1 = noise[b, row, i, half, j, 1]
+            k = _SEA_NOISE + (half * 3 + j) * 2  # the sea block's (half, j, 0) entry
+            e0 = noise[b, row, i, k]
+            e1 = noise[b, row, i, k + 1]
             sea_advance(sea, b, i, j, sea_p.phi, sea_p.chol, sea_p.sqrt_q[j], e0, e1)
             te[half + 1, j] = sea_p.force_gain[j] * sea[b, i, j, 1] + sea_p.force_bias[j]

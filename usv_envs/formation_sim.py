@@ -26,14 +26,20 @@ from usv_envs.sea import (
     refill_noise_parallel,
     sea_params,
 )
-from usv_envs.sim_state import RECORD_FIELDS, SeaKernelParams, SimState, pack_params, work_arrays
+from usv_envs.sim_state import (
+    NOISE_WIDTH,
+    RECORD_FIELDS,
+    SeaKernelParams,
+    SimState,
+    pack_params,
+    work_arrays,
+)
 from usv_envs.simulator import advance, initialise
 
 PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (29) [m]
 # Sea noise is drawn per env in chunks of about this many bytes: one generator call then
 # serves several env steps (a call costs microseconds, which dominated the batched step).
 NOISE_CHUNK_BYTES = 16384
-NORMALS_PER_VESSEL_STEP = 12  # 2 half steps x 3 DOF x 2 wave-filter inputs
 
 
 def _use_threads(n: int) -> None:
@@ -146,15 +152,15 @@ class FormationSim:
         self._active = np.ones(self.n_envs, dtype=np.bool_)
         self._work = work_arrays(self.n_envs)
         self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
-        self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, 2, 3, 2))
+        self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, NOISE_WIDTH))
         self._no_noise_pos = np.zeros(self.n_envs, dtype=np.int64)
         self._no_noise_end = np.full(self.n_envs, np.iinfo(np.int64).max, dtype=np.int64)
         # Per-env noise stream: rows [pos, end) of the buffer are drawn and not yet used. The
         # stream is a fixed sequence of chunk-row draws from the env's generator, consumed
         # in order whatever the step sizes, and restarted at every reset.
-        row_bytes = 8 * NORMALS_PER_VESSEL_STEP * self.n_vessels
+        row_bytes = 8 * NOISE_WIDTH * self.n_vessels
         self.noise_chunk = max(1, NOISE_CHUNK_BYTES // row_bytes)
-        self._noise = np.zeros((self.n_envs, self.noise_chunk, self.n_vessels, 2, 3, 2))
+        self._noise = np.zeros((self.n_envs, self.noise_chunk, self.n_vessels, NOISE_WIDTH))
         self._noise_pos = np.zeros(self.n_envs, dtype=np.int64)
         self._noise_end = np.zeros(self.n_envs, dtype=np.int64)
         self._set_noise_buffers()

@@ -78,6 +78,18 @@ DYN_FIELDS = (
 N_DYN = len(DYN_FIELDS)
 DYN = column_index(DYN_FIELDS)
 
+# The unit normals one vessel draws per physics step: the blocks of its row of the noise
+# buffer (B envs, rows, N vessels, NOISE_WIDTH), drawn in this order from its env's
+# generator. A random process of its own (a gust filter, a lossy link) adds a block.
+NOISE_BLOCKS = (
+    Block("sea", (2, 3, 2), "wave filters: half step, axis (u, v, r), filter input [-]"),
+)
+NOISE_WIDTH = record_size(NOISE_BLOCKS)
+NOISE_AT = {
+    block.name: sum(record_size((b,)) for b in NOISE_BLOCKS[:k])
+    for k, block in enumerate(NOISE_BLOCKS)
+}  # first column of each block
+
 # Columns of the per-vessel kin and record rows (the kernels read them as constants).
 KIN = column_index(KIN_FIELDS)
 RECORD = column_index(RECORD_FIELDS)

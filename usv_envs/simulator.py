@@ -277,7 +277,8 @@ def advance(
         params: plant, model, gains and sea parameters packed by :func:`pack_params`.
         tau_offset: (B, N, 2) input added to the reference (or applied alone) [N, N m].
         use_reference: add the reference controller's output to ``tau_offset``.
-        noise: (B, rows, N, 2, 3, 2) unit normals for the sea (ignored when calm); env b
+        noise: (B, rows, N, NOISE_WIDTH) unit normals (sim_state.NOISE_BLOCKS; ignored
+            when calm); env b
             reads rows noise_pos[b] .. noise_pos[b] + n_steps - 1.
         noise_pos: (B,) int64 first unread row per env; advanced by n_steps for active envs
             when the sea is enabled.
