@@ -104,8 +104,8 @@ def bench_floor(reps: int = 7) -> dict[str, float]:
     """
     from usv_envs.dynamics import plant_rk4
     from usv_envs.envs.config import EnvConfig
-    from usv_envs.formation_sim import NORMALS_PER_VESSEL_STEP
     from usv_envs.sea import fill_standard_normal
+    from usv_envs.sim_state import NOISE_WIDTH
 
     rng = np.random.default_rng(0)
     normals = np.empty(500_000)
@@ -120,7 +120,7 @@ def bench_floor(reps: int = 7) -> dict[str, float]:
     per_step /= n_vessels * n_steps
     physics_steps = EnvConfig(action_mode="residual").steps_per_action
     return {
-        "sea_normals": 1e9 * NORMALS_PER_VESSEL_STEP * per_normal,
+        "sea_normals": 1e9 * NOISE_WIDTH * per_normal,
         "plant_rk4": 1e9 * per_step,
         "budget_for_target": 1e9 * (os.cpu_count() or 1) / (VECTOR_TARGET * physics_steps),
     }
