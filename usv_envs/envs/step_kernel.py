@@ -22,7 +22,7 @@ from usv_envs.envs.actions import energy_rate_since, record_actions
 from usv_envs.envs.features_kernel import compute_features
 from usv_envs.envs.info import gather_info
 from usv_envs.layout import Block, size_function, views_function
-from usv_envs.numba_ext import borrowed_block, inline_jitable, kernel
+from usv_envs.numba_ext import inline_jitable, kernel
 from usv_envs.sim_state import state_picker, state_views
 from usv_envs.simulator import _advance_range
 from usv_envs.threads import chunk_bounds
@@ -47,6 +47,23 @@ CONSTANT_SCALARS = (
 N_CONSTANT_SCALARS = len(CONSTANT_SCALARS)
 
 
+# The arrays after the scalars, in this order; their sizes are scalars of the head.
+CONSTANT_BLOCKS = (
+    Block("head", (N_CONSTANT_SCALARS,), "the CONSTANT_SCALARS"),
+    Block("action_scale", (2,), "action -> [N, N m] (thrust, torque)"),
+    Block("limits", (2,), "actuator limits [N, N m]"),
+    Block("scales", ("n_scales",), "the observations' scales (term_kernels.SCALES)"),
+    Block("weights", ("n_weights",), "the reward weights, in REWARDS order"),
+    Block("lookahead", ("n_lookahead",), "curvature preview distances [m]"),
+)
+_constant_views = views_function(
+    "constant_views",
+    CONSTANT_BLOCKS,
+    ("n_scales", "n_weights", "n_lookahead"),
+    "The blocks of a pack_step_constants array (CONSTANT_BLOCKS) as views of it.",
+)
+
+
 def pack_step_constants(
     n_steps: int,
     dt: float,
@@ -57,14 +74,29 @@ def pack_step_constants(
     action_scale: np.ndarray,
     feature_constants: tuple,
 ) -> np.ndarray:
-    """Every constant of an :func:`env_step` call in one float64 array: the
-    ``CONSTANT_SCALARS``, then action_scale (2,), limits (2,), scales, weights and lookahead
-    (``feature_constants`` is :attr:`usv_envs.envs.features.Features.constants`)."""
+    """Every constant of an :func:`env_step` call in one float64 array, the blocks of
+    ``CONSTANT_BLOCKS`` in order: the ``CONSTANT_SCALARS``, action_scale, limits, scales,
+    weights and lookahead (``feature_constants`` is
+    :attr:`usv_envs.envs.features.Features.constants`)."""
     lookahead, limits, scales, weights, corridor, dist, coord, frame, residual = feature_constants
-    head = [n_steps, dt, use_reference, n_vessels, max_segments, inv_period, corridor]
-    head += [dist, coord, frame, residual, len(scales), len(weights), len(lookahead)]
-    assert len(head) == N_CONSTANT_SCALARS
-    parts = [np.asarray(head, dtype=np.float64), action_scale, limits, scales, weights, lookahead]
+    scalars = {
+        "n_steps": n_steps,
+        "dt": dt,
+        "use_reference": use_reference,
+        "n_vessels": n_vessels,
+        "max_segments": max_segments,
+        "inv_period": inv_period,
+        "corridor": corridor,
+        "observe_dist": dist,
+        "observe_coord": coord,
+        "frame": frame,
+        "residual": residual,
+        "n_scales": len(scales),
+        "n_weights": len(weights),
+        "n_lookahead": len(lookahead),
+    }
+    head = [scalars[name] for name in CONSTANT_SCALARS]
+    parts = [head, action_scale, limits, scales, weights, lookahead]
     return np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts])
 
 
@@ -79,13 +111,9 @@ def pack_step_constants(
 def _step_constants(c):  # pragma: no cover - compiled
     """The constants of a :func:`pack_step_constants` array: the step's scalars, the action
     scale, and the features' constants (borrowed views and scalars, as Features.constants)."""
-    n_scales, n_weights = int(c[_N_SCALES]), int(c[_N_WEIGHTS])
-    o = N_CONSTANT_SCALARS
-    action_scale = borrowed_block(c, o, (2,))
-    limits = borrowed_block(c, o + 2, (2,))
-    scales = borrowed_block(c, o + 4, (n_scales,))
-    weights = borrowed_block(c, o + 4 + n_scales, (n_weights,))
-    lookahead = borrowed_block(c, o + 4 + n_scales + n_weights, (int(c[_N_LOOKAHEAD]),))
+    _, action_scale, limits, scales, weights, lookahead = _constant_views(
+        c, int(c[_N_SCALES]), int(c[_N_WEIGHTS]), int(c[_N_LOOKAHEAD])
+    )
     features = (  # in the order of Features.constants
         lookahead,
         limits,
