@@ -108,36 +108,39 @@ SeaKernelParams = NamedTuple(
 )
 SeaKernelParams.__doc__ = "Sea parameters in the form the kernel uses (SEA_BLOCKS)."
 
-# The packed parameters of a kernel call: [plant, model, gains, sea] (pack_params).
+# The packed parameters of a kernel call, in this order (pack_params, unpack_params): each
+# record's fields as layout blocks, and its offset in the packed array.
 _VESSEL_BLOCKS = record_blocks(VesselParams)
 _GAIN_BLOCKS = record_blocks(ControllerParams)
+PARAM_RECORDS = (
+    ("plant", VesselParams, _VESSEL_BLOCKS),
+    ("model", VesselParams, _VESSEL_BLOCKS),
+    ("gains", ControllerParams, _GAIN_BLOCKS),
+    ("sea", SeaKernelParams, SEA_BLOCKS),
+)
+_SIZES = [record_size(blocks) for _, _, blocks in PARAM_RECORDS]
+_PARAM_AT = {name: sum(_SIZES[:k]) for k, (name, _, _) in enumerate(PARAM_RECORDS)}
 N_VESSEL_PARAMS = record_size(_VESSEL_BLOCKS)
 N_GAINS = record_size(_GAIN_BLOCKS)
 _read_vessel = record_reader("read_vessel", VesselParams, _VESSEL_BLOCKS)
 _read_gains = record_reader("read_gains", ControllerParams, _GAIN_BLOCKS)
 _read_sea = record_reader("read_sea", SeaKernelParams, SEA_BLOCKS)
-_MODEL_AT = N_VESSEL_PARAMS
-_GAINS_AT = 2 * N_VESSEL_PARAMS
-_SEA_AT = _GAINS_AT + N_GAINS
+_PLANT_AT, _MODEL_AT = _PARAM_AT["plant"], _PARAM_AT["model"]
+_GAINS_AT, _SEA_AT = _PARAM_AT["gains"], _PARAM_AT["sea"]
 
 
 def pack_params(
     plant: VesselParams, model: VesselParams, gains: ControllerParams, sea: SeaKernelParams
 ) -> np.ndarray:
-    """Every constant of a kernel call in one float64 array: [plant, model, gains, sea].
+    """Every constant of a kernel call in one float64 array, the records of PARAM_RECORDS
+    in order.
 
     numba's dispatcher types a NamedTuple argument field by field (about 1 us each call for
     these records); one array argument costs a few tens of ns. The kernel rebuilds the
     records with :func:`unpack_params`.
     """
-    return np.concatenate(
-        [
-            pack_record(plant, _VESSEL_BLOCKS),
-            pack_record(model, _VESSEL_BLOCKS),
-            pack_record(gains, _GAIN_BLOCKS),
-            pack_record(sea, SEA_BLOCKS),
-        ]
-    )
+    records = {"plant": plant, "model": model, "gains": gains, "sea": sea}
+    return np.concatenate([pack_record(records[n], b) for n, _, b in PARAM_RECORDS])
 
 
 @inlined
@@ -148,7 +151,7 @@ def unpack_params(a):  # pragma: no cover - compiled
     A law (``numba_ext.inlined``), not a kernel: only the physics kernel calls it, and a
     kernel would build, at every cold start, a Python wrapper that boxes the four records.
     A Python caller (the tests) gets its wrapped twin, compiled on first use."""
-    plant = _read_vessel(a, 0)
+    plant = _read_vessel(a, _PLANT_AT)
     model = _read_vessel(a, _MODEL_AT)
     gains = _read_gains(a, _GAINS_AT)
     sea = _read_sea(a, _SEA_AT)
