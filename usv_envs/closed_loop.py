@@ -10,6 +10,7 @@ point P_d(theta_0) + L_i, and the coordination gain k_s
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from usv_envs.control import C, reference_control
 from usv_envs.dynamics import body_acceleration, earth_velocity
@@ -139,27 +140,45 @@ def rotated(c0, s0, d, angle):  # pragma: no cover - compiled
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@inlined
-def derivative(
-    plant, model, g, y, cp, sp, x_d, y_d, cd, sd, sf, tau, applied, te, current, k, stage
-):  # pragma: no cover - compiled
-    """Time derivative of the integrated vessel states y (sim_state.DYN_FIELDS) into
-    k[stage], given cos/sin(psi) and the offset-path point, tangent cos/sin and speed
-    factor at theta (cp, sp, x_d, y_d, cd, sd, sf).
+class StageGeometry(NamedTuple):
+    """What an RK4 stage needs of its heading and of the offset path at its theta."""
 
-    ``tau`` = (tau_u, tau_r) is the commanded input [N, N m], which the observer integrates;
-    ``applied`` the input the actuators deliver to the hull, ``te`` = (u, v, r) the external
-    forces [N, N, N m] and ``current`` = (x, y) the ocean current [m/s]. u, v are velocities
-    through the water: the hull's damping and Coriolis forces act on them, and the current
-    carries the vessel over ground (docs/model.md#conditions).
+    cos_psi: float  # [-]
+    sin_psi: float  # [-]
+    x_d: float  # the vessel's offset-path point [m]
+    y_d: float  # [m]
+    cos_chi_d: float  # unit tangent of the offset path [-]
+    sin_chi_d: float  # [-]
+    speed_factor: float  # |dp_i/ds| [-]
+
+
+class HullInputs(NamedTuple):
+    """What acts on a vessel over a physics step, held over its RK4 stages."""
+
+    commanded: tuple[float, float]  # (tau_u, tau_r) the controller or agent asked for [N, N m]
+    applied: tuple[float, float]  # what the actuators deliver to the hull [N, N m]
+    current: tuple[float, float]  # the ocean current (x, y), earth frame [m/s]
+
+
+@inlined
+def derivative(plant, model, g, y, geo, inputs, te, k, stage):  # pragma: no cover - compiled
+    """Time derivative of the integrated vessel states y (sim_state.DYN_FIELDS) into
+    k[stage], at the stage's :class:`StageGeometry` ``geo``, under the :class:`HullInputs`
+    ``inputs`` and the external forces ``te`` = (u, v, r) [N, N, N m].
+
+    The observer integrates the commanded input, the hull feels the applied one. u, v are
+    velocities through the water: the hull's damping and Coriolis forces act on them, and
+    the current carries the vessel over ground (docs/model.md#conditions).
 
     Called four times per vessel and physics step, so it avoids every angle it does not
     need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
     """
+    cp, sp, cd, sd = geo.cos_psi, geo.sin_psi, geo.cos_chi_d, geo.sin_chi_d
+    tau, applied, current = inputs.commanded, inputs.applied, inputs.current
     u, v, r = y[_U], y[_V], y[_R]
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
     m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
-    x_e = cd * (y[_X] - x_d) + sd * (y[_Y] - y_d)  # eq. (4)
+    x_e = cd * (y[_X] - geo.x_d) + sd * (y[_Y] - geo.y_d)  # eq. (4)
     k[stage, _X], k[stage, _Y], k[stage, _PSI] = earth_velocity(
         cp, sp, u, v, r, current[0], current[1]
     )
@@ -170,7 +189,7 @@ def derivative(
     k[stage, _MU1] = m1
     k[stage, _MU2] = m2
     k[stage, _THETA] = path_parameter_rate_body(
-        u, v, cp * cd + sp * sd, sp * cd - cp * sd, x_e, g.k_x, sf
+        u, v, cp * cd + sp * sd, sp * cd - cp * sd, x_e, g.k_x, geo.speed_factor
     )
 
 

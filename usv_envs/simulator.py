@@ -30,7 +30,15 @@ from __future__ import annotations
 import numpy as np
 from numba import get_num_threads, prange
 
-from usv_envs.closed_loop import derivative, evaluate_env, formation_errors, rotated, sea_samples
+from usv_envs.closed_loop import (
+    HullInputs,
+    StageGeometry,
+    derivative,
+    evaluate_env,
+    formation_errors,
+    rotated,
+    sea_samples,
+)
 from usv_envs.control import C, filter_start_field
 from usv_envs.numba_ext import COUNTED, inlined, jit, kernel
 from usv_envs.observer import lumped_disturbance, observer_estimate
@@ -69,11 +77,10 @@ _body_state = state_picker(
 
 @inlined
 def _rk4_stages(
-    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg_b, ox, oy, b, i, tau, applied, current
+    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg_b, ox, oy, b, i, inputs
 ):  # pragma: no cover - compiled
     """The stage derivatives k[0..3] of classical RK4 for vessel i of env b, from y0
-    (N_DYN) under the held commanded and applied inputs ``tau``, ``applied`` (tau_u, tau_r)
-    [N, N m] and the ocean ``current`` (x, y) [m/s] (closed_loop.derivative); yt is scratch.
+    (N_DYN) under the held ``inputs`` (closed_loop.HullInputs); yt is scratch.
 
     Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the sea sample at
     t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of te). Stage 0 is at the current state,
@@ -85,10 +92,10 @@ def _rk4_stages(
         if stage == 0:
             for j in range(N_DYN):
                 yt[j] = y0[j]
-            cp, sp = kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
-            x_d, y_d = kin[b, i, _X_D], kin[b, i, _Y_D]
-            cd, sd = kin[b, i, _COS_CHI_D], kin[b, i, _SIN_CHI_D]
-            sf = kin[b, i, _SPEED_FACTOR]
+            geo = StageGeometry(
+                kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], kin[b, i, _X_D], kin[b, i, _Y_D],
+                kin[b, i, _COS_CHI_D], kin[b, i, _SIN_CHI_D], kin[b, i, _SPEED_FACTOR],
+            )  # fmt: skip
         else:
             c = 0.5 * dt if stage < 3 else dt
             for j in range(N_DYN):
@@ -99,11 +106,10 @@ def _rk4_stages(
             x_d, y_d, cd, sd, sf = offset_path_tangent(
                 seg_b, nseg_b, yt[_THETA], ox, oy, g.offset_frame
             )
+            geo = StageGeometry(cp, sp, x_d, y_d, cd, sd, sf)
         row = (stage + 1) // 2
-        derivative(
-            plant, model, g, yt, cp, sp, x_d, y_d, cd, sd, sf, tau, applied,
-            (te[row, 0], te[row, 1], te[row, 2]), current, k, stage,
-        )  # fmt: skip
+        forces = (te[row, 0], te[row, 1], te[row, 2])
+        derivative(plant, model, g, yt, geo, inputs, forces, k, stage)
 
 
 @inlined
@@ -175,6 +181,7 @@ def _advance_range(
                 st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
                 tau = (tau_u, tau_r)  # commanded
                 applied = (st_effect[b, i, 0] * tau_u, st_effect[b, i, 1] * tau_r)  # to the hull
+                inputs = HullInputs(tau, applied, current)
                 # Sea at t, t + dt/2, t + dt.
                 sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
                 y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
@@ -182,9 +189,8 @@ def _advance_range(
                 y0[_MU0], y0[_MU1], y0[_MU2] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[_THETA] = st_theta[b, i]
                 _rk4_stages(
-                    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg[b], ox, oy, b, i, tau,
-                    applied, current,
-                )  # fmt: skip
+                    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg[b], ox, oy, b, i, inputs
+                )
                 if last:  # records of the call's last physics step, at its start
                     _record_step(model, g, record, b, i, y0, k, te, tau, applied)
                 for j in range(N_DYN):
