@@ -266,3 +266,20 @@ def test_the_env_integrates_the_plant_the_property_tests_test(current):
     eta, nu = plant_rk4(eta0[0], nu0[0], tau[0], config.dt, 1, config.plant, current=current)
     np.testing.assert_allclose(sim.state.eta[0], eta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(sim.state.nu[0], nu, rtol=0, atol=1e-12)
+
+
+def test_conditions_survive_pickling_with_the_state():
+    """The conditions are blocks of the state buffer: a pickled env (as an asynchronous
+    vector env or Ray ships it) keeps them and steps on with the same numbers."""
+    import pickle
+
+    kwargs = {"current_speed": 0.7, "current_direction": 45.0, "actuator_faults": _FAULT}
+    venv = FormationVectorEnv(2, **kwargs)
+    venv.reset(seed=0)
+    twin = pickle.loads(pickle.dumps(venv))
+    np.testing.assert_array_equal(twin.sim.state.effectiveness, venv.sim.state.effectiveness)
+    for a in np.random.default_rng(0).uniform(-1, 1, (5, 2, 3, 2)):
+        np.testing.assert_array_equal(venv.step(a)[0], twin.step(a)[0])
+
+
+_FAULT = {"usv_1": {"thrust_effectiveness": 0.4}}
