@@ -125,11 +125,28 @@ def test_an_env_with_custom_terms_pickles():
         ({"reward_terms": [RewardTerm("x", yaw_cost, weight=float("nan"))]}, "finite"),
         ({"reward_terms": [RewardTerm("x", "not a function")]}, "not callable"),
         ({"reward_terms": RewardTerm("x", yaw_cost)}, "list or tuple"),
+        ({"reward_terms": [RewardTerm(7, yaw_cost)]}, r"name 7 is not an identifier \(a str\)"),
+        ({"observation_terms": [ObservationTerm("x", yaw_cost, size=10**9)]}, "<= 4096"),
+        ({"reward_terms": [RewardTerm("x", yaw_cost, weight=1e308)]}, r"within \+-1e\+06"),
+        ({"reward_terms": [RewardTerm("x", yaw_cost, weight=-2e6)]}, r"within \+-1e\+06"),
     ],
 )
 def test_bad_custom_terms_are_refused_at_construction(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         formation_v0.parallel_env(**kwargs)
+
+
+def test_numpy_numbers_are_accepted_as_a_size_and_a_weight():
+    """A numpy int or float is a number like a Python one, as for the built-in arguments."""
+    terms = {
+        "observation_terms": [ObservationTerm("v", surge_and_sway, size=np.int64(2))],
+        "reward_terms": [RewardTerm("yaw", yaw_cost, weight=np.float64(3.0))],
+    }
+    env = formation_v0.parallel_env(**terms)
+    _, infos = env.reset(seed=0)
+    assert env.observation_names[-2:] == ["v_0", "v_1"]
+    _, rewards, *_ = env.step({a: np.zeros(2) for a in env.agents})
+    assert "reward_yaw" in infos["usv_0"] and all(np.isfinite(list(rewards.values())))
 
 
 def test_a_term_of_the_wrong_shape_is_named():

@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from usv_envs.envs.config_checks import plain
 from usv_envs.envs.term_kernels import OBS_LIMIT
 from usv_envs.envs.terms import REWARD_TERMS, REWARDS, TERMINATION_REASONS
 
@@ -95,6 +96,10 @@ CUSTOM_TERM_KEYS = tuple(key for key, _ in _KINDS)  # the config's arguments
 _TERM_TYPES = tuple(cls for _, cls in _KINDS)  # one term where a sequence belongs: refused
 
 
+MAX_SIZE = 4096  # observation entries of one term: beyond, a batch's buffers would not fit
+MAX_WEIGHT = 1e6  # the built-in weights' bound (config_checks.LIMITS)
+
+
 def check_terms(config: Any, builtin_names: list[str]) -> str | None:
     """Why the custom terms of ``config`` are not valid (None if they are).
     ``builtin_names``: the built-in observation entries of that config."""
@@ -117,22 +122,31 @@ def check_terms(config: Any, builtin_names: list[str]) -> str | None:
         for term in terms:
             if not isinstance(term, cls):
                 return f"{kind} holds {type(term).__name__}, not {cls.__name__}"
-            if not term.name.isidentifier():
-                return f"{kind}: name {term.name!r} is not an identifier"
+            if not isinstance(term.name, str) or not term.name.isidentifier():
+                return f"{kind}: name {term.name!r:.60} is not an identifier (a str)"
             if not callable(term.function):
                 return f"{kind}: {term.name}.function is not callable"
             if cls is ObservationTerm:
-                if isinstance(term.size, bool) or not isinstance(term.size, int) or term.size < 1:
-                    return f"{kind}: {term.name}.size must be a positive int, got {term.size!r}"
+                size = plain(term.size)  # a numpy int counts as an int
+                if isinstance(size, bool) or not isinstance(size, int) or not 1 <= size <= MAX_SIZE:
+                    return (
+                        f"{kind}: {term.name}.size must be a positive int <= {MAX_SIZE}, "
+                        f"got {term.size!r:.60}"
+                    )
                 new = term.entries
             elif cls is TerminationTerm:
                 new = [term.name]
             else:
-                weight = term.weight
+                weight = plain(term.weight)  # a numpy number counts as a number
                 if isinstance(weight, bool) or not isinstance(weight, int | float):
-                    return f"{kind}: {term.name}.weight must be a number, got {weight!r}"
+                    return f"{kind}: {term.name}.weight must be a number, got {weight!r:.60}"
                 if not math.isfinite(weight):
                     return f"{kind}: {term.name}.weight must be finite, got {weight!r}"
+                if abs(weight) > MAX_WEIGHT:
+                    return (
+                        f"{kind}: {term.name}.weight must be within +-{MAX_WEIGHT:g}, as the "
+                        f"built-in weights (so that every reward stays finite), got {weight!r}"
+                    )
                 new = [term.name]
             clash = sorted(names.intersection(new))
             if clash:
