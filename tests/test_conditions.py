@@ -283,3 +283,42 @@ def test_conditions_survive_pickling_with_the_state():
 
 
 _FAULT = {"usv_1": {"thrust_effectiveness": 0.4}}
+
+
+class BadStarts(Scenario):
+    """Once ``bad`` is set: its ``start`` as every initial state, or a path with more
+    segments than the env holds."""
+
+    bad: dict | None = None
+
+    def reset_path(self, cfg, rng):
+        rng.standard_normal(3)  # a draw the refusal must undo
+        if self.bad and self.bad.get("long_path"):
+            return usv_envs.waypoint_path([(300.0 * k, 100.0 * (k % 2)) for k in range(30)], 50.0)
+        return None
+
+    def initial_state(self, cfg, sim_cfg, path, rng):
+        start = super().initial_state(cfg, sim_cfg, path, rng)
+        return self.bad["start"] if self.bad and "start" in self.bad else start
+
+
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [
+        ({"start": (np.zeros(3), np.zeros(3))}, r"initial_state for sub-env 0: eta0 has shape"),
+        ({"start": (np.full((3, 3), np.nan), np.zeros((3, 3)))}, "eta0 must be finite"),
+        ({"start": np.zeros((3, 3))}, r"must return \(eta0, nu0\)"),
+        ({"long_path": True}, r"reset_path for sub-env 0: the path has \d+ segments"),
+    ],
+)
+def test_bad_scenario_starts_and_paths_are_refused_and_change_nothing(bad, message):
+    scenario = BadStarts()
+    venv = FormationVectorEnv(3, scenario=scenario, max_cycles=5)
+    venv.reset(seed=1)
+    before = venv.sim.state.buf.copy()
+    generators = [rng.bit_generator.state for rng in venv._rngs]
+    scenario.bad = bad
+    with pytest.raises(ConfigError, match=message):
+        venv.reset()
+    np.testing.assert_array_equal(venv.sim.state.buf, before)
+    assert [rng.bit_generator.state for rng in venv._rngs] == generators
