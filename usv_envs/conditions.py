@@ -26,9 +26,10 @@ class Condition(NamedTuple):
     name: str
     shape: tuple[int | str, ...]
     default: float
-    low: float  # bounds of every entry (the current's are of its speed, see check)
+    low: float  # bounds of each entry, or of the vector's length if it is ``norm``
     high: float
     doc: str
+    norm: str = ""  # what the bounds hold if not each entry: the vector's length ("speed")
 
 
 CONDITIONS = (
@@ -39,6 +40,7 @@ CONDITIONS = (
         0.0,
         MAX_CURRENT_SPEED,
         "ocean current velocity over ground, earth frame (x east, y north) [m/s]",
+        norm="speed",
     ),
     Condition(
         "effectiveness",
@@ -50,6 +52,7 @@ CONDITIONS = (
     ),
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
+BY_NAME = {c.name: c for c in CONDITIONS}
 EFFECTIVENESS_KEYS = ("thrust_effectiveness", "torque_effectiveness")  # columns of effectiveness
 
 
@@ -104,9 +107,9 @@ def checked_conditions(values: Any, n_vessels: int, where: str) -> dict[str, np.
             raise ValueError(f"{where}: {name} has shape {value.shape}, expected {shape}")
         if not np.all(np.isfinite(value)):
             raise ValueError(f"{where}: {name} must be finite, got {value.tolist()}")
-        size = np.hypot(*value) if name == "current" else value
+        size = np.linalg.norm(value) if condition.norm else value
         if np.any(size < condition.low) or np.any(size > condition.high):
-            what = "its speed" if name == "current" else "each entry"
+            what = f"its {condition.norm}" if condition.norm else "each entry"
             raise ValueError(
                 f"{where}: {name}: {what} must be in [{condition.low:g}, {condition.high:g}], "
                 f"got {value.tolist()}"
@@ -120,7 +123,7 @@ def conditions_table() -> str:
     rows = ["| condition | shape per env | default | bounds | meaning |", "|---|---|---|---|---|"]
     for c in CONDITIONS:
         shape = "(" + ", ".join(str(d) for d in c.shape) + ("," if len(c.shape) == 1 else "") + ")"
-        bounds = f"speed <= {c.high:g}" if c.name == "current" else f"[{c.low:g}, {c.high:g}]"
+        bounds = f"{c.norm} <= {c.high:g}" if c.norm else f"[{c.low:g}, {c.high:g}]"
         rows.append(f"| `{c.name}` | `{shape}` | {c.default:g} | {bounds} | {c.doc} |")
     return "\n".join(rows) + "\n"
 

@@ -113,12 +113,13 @@ def _rk4_stages(
 
 
 @inlined
-def _record_step(model, g, record, b, i, y0, k, te, tau, applied):  # pragma: no cover - compiled
+def _record_step(model, g, record, b, i, y0, k, te, inputs):  # pragma: no cover - compiled
     """The records of vessel i of env b for a physics step from y0 with stage derivatives k:
     the applied and the commanded input, the lumped disturbance the nominal model sees (for
     the commanded input, as the observer does), the observer's estimate of it and the sea
     forces at the step start (sim_state.RECORD_FIELDS)."""
-    record[b, i, _TAU_U], record[b, i, _TAU_R] = applied
+    tau = inputs.commanded
+    record[b, i, _TAU_U], record[b, i, _TAU_R] = inputs.applied
     record[b, i, _CMD_U], record[b, i, _CMD_R] = tau
     u, v, r = y0[_U], y0[_V], y0[_R]
     l0, l1, l2 = lumped_disturbance(model, u, v, r, k[0, _U], k[0, _V], k[0, _R], tau[0], tau[1])
@@ -192,7 +193,7 @@ def _advance_range(
                     plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg[b], ox, oy, b, i, inputs
                 )
                 if last:  # records of the call's last physics step, at its start
-                    _record_step(model, g, record, b, i, y0, k, te, tau, applied)
+                    _record_step(model, g, record, b, i, y0, k, te, inputs)
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[_X], y0[_Y], y0[_PSI]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -152,9 +153,11 @@ class EnvConfig:
             return self.episode_time
         return self.scenario_object.episode_time(self)
 
-    @property
+    @functools.cached_property
     def scenario_object(self) -> Scenario:
-        """The :class:`Scenario` behind ``scenario`` (a built-in name or an instance)."""
+        """The :class:`Scenario` behind ``scenario`` (a built-in name or an instance), made
+        once per config: a ``RandomScenario`` of the ``random_*`` arguments is built and
+        checked once, not at every reset of every sub-env."""
         return scenario_of(self)
 
     def terms(self, kind: str) -> tuple:

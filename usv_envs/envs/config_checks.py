@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from usv_envs.conditions import EFFECTIVENESS_KEYS
+from usv_envs.conditions import BY_NAME, EFFECTIVENESS_KEYS
 from usv_envs.envs.terms import WEIGHT_KEYS
 from usv_envs.path_library import PATHS, make_path
 from usv_envs.paths import Path
@@ -202,8 +202,9 @@ class Checker:
                 number = plain(number)
                 if isinstance(number, bool) or not isinstance(number, int | float):
                     self.fail(name, f"{agent}: {key} must be a number")
-                if not 0.0 <= number <= 1.0:
-                    self.fail(name, f"{agent}: {key} must be in [0, 1]")
+                low, high = BY_NAME["effectiveness"].low, BY_NAME["effectiveness"].high
+                if not low <= number <= high:
+                    self.fail(name, f"{agent}: {key} must be in [{low:g}, {high:g}]")
 
     def path(self, name: str) -> None:
         value = self.value(name)

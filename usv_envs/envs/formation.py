@@ -15,7 +15,7 @@ from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, Features
 from usv_envs.envs.inputs import checked_seed, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
-from usv_envs.envs.scenario import reset_envs, scenario_of, sim_config
+from usv_envs.envs.scenario import reset_envs, sim_config
 from usv_envs.formation_sim import FormationSim
 
 TRAIL_LENGTH = 4000  # rendered trail, in env steps
@@ -139,7 +139,7 @@ class FormationParallelEnv(ParallelEnv):
         self.render_mode = cfg.render_mode
         self.max_cycles = cfg.cycles
         self._sim_config = sim_config(cfg)
-        segments = scenario_of(cfg).max_segments(cfg)
+        segments = cfg.scenario_object.max_segments(cfg)
         self.sim = FormationSim(self._sim_config, n_envs=1, max_segments=segments)
         self.features = Features(cfg, n_envs=1, backend=cfg.backend)
         self.observation_names = self.features.names

@@ -133,14 +133,14 @@ class InfoGatherer:
         self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
 
     def gather(self, state, terms: np.ndarray | None) -> tuple[np.ndarray, tuple, np.ndarray]:
-        """(scalars (B, N, K), their keys, vectors (B, N, N_INFO_VECTOR)).
+        """(scalars (B, N, K), their keys, vectors (B, N, width of the vector block)).
 
         ``scalars`` is an internal buffer (valid until the next call; copy to keep it) whose
         columns are ``keys`` (INFO_KEYS, then the custom reward terms'). ``terms`` None (at
         reset) gives reward entries of 0, so that infos have the same keys after a reset as
         after a step. ``vectors`` is a
-        fresh copy of the records, the reference input, the positions and the conditions,
-        sliced by INFO_VECTOR_SLICES.
+        fresh copy of the records, the reference input, the positions and (with conditions)
+        the conditions, sliced by ``vector_slices``.
         """
         n_terms = len(REWARD_TERMS)
         terms = self._no_terms if terms is None else terms

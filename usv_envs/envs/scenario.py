@@ -71,14 +71,14 @@ def scenario_of(cfg: EnvConfig) -> Scenario:
 
 def formation_offsets(cfg: EnvConfig) -> tuple[tuple[float, float], ...]:
     """The formation: ``cfg.formation`` if given, else the scenario's."""
-    offsets = cfg.formation if cfg.formation is not None else scenario_of(cfg).formation(cfg)
+    offsets = cfg.formation if cfg.formation is not None else cfg.scenario_object.formation(cfg)
     return tuple((float(o[0]), float(o[1])) for o in offsets)
 
 
 def sim_config(cfg: EnvConfig) -> SimConfig:
     """The simulated system of an env config."""
     calibration, enabled = SEA_STATES[cfg.sea_state]
-    scenario = scenario_of(cfg)
+    scenario = cfg.scenario_object
     path = scenario.path(cfg)
     offsets = formation_offsets(cfg)
     if cfg.frame == "path":
@@ -151,7 +151,7 @@ def _draw(
     sim: FormationSim, cfg: EnvConfig, sim_cfg: SimConfig, b: int, rng: np.random.Generator
 ) -> tuple:
     """(new path or None, eta0, nu0, theta0 or None, conditions) of sub-env b's next episode."""
-    scenario = scenario_of(cfg)
+    scenario = cfg.scenario_object
     name = type(scenario).__name__
     path = scenario.reset_path(cfg, rng)
     if path is not None and path.n_segments > sim.state.max_segments:

@@ -15,7 +15,7 @@ from usv_envs.envs.config import ConfigError, EnvConfig
 from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.inputs import checked_seeds, real_action_array
 from usv_envs.envs.pipeline import StepPipeline
-from usv_envs.envs.scenario import reset_envs, scenario_of, sim_config
+from usv_envs.envs.scenario import reset_envs, sim_config
 from usv_envs.formation_sim import FormationSim
 
 MAX_ENVS = 1 << 20  # sub-envs
@@ -69,7 +69,7 @@ class FormationVectorEnv(VectorEnv):
         self.n_vessels = cfg.n_vessels
         self.max_cycles = cfg.cycles
         self._sim_config = sim_config(cfg)
-        segments = scenario_of(cfg).max_segments(cfg)
+        segments = cfg.scenario_object.max_segments(cfg)
         self.sim = FormationSim(
             self._sim_config, n_envs=num_envs, max_segments=segments, num_threads=cfg.num_threads
         )
