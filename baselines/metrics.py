@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from baselines.rollout import Trajectory
-from usv_envs.paths import KAPPA, LENGTH, S0
+from usv_envs.model.paths import KAPPA, LENGTH, S0
 
 STEADY_STATE_START = 200.0  # SS window t >= 200 s
 OBSERVER_START = 20.0  # observer ratio window t >= 20 s

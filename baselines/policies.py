@@ -2,7 +2,7 @@
 
 A policy here maps a :class:`~usv_envs.FormationSim` to the thrust/torque it applies in full
 mode, shape (B, N, 2) [N, N m]. The reference controller itself lives in
-:mod:`usv_envs.control` (residual mode needs it inside the env); these classes only choose
+:mod:`usv_envs.model.control` (residual mode needs it inside the env); these classes only choose
 which of its outputs to apply.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from usv_envs.formation_sim import FormationSim
+from usv_envs.core.sim import FormationSim
 
 
 class ReferencePolicy:

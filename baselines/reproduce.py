@@ -17,8 +17,8 @@ from baselines.metrics import finite_or_none, vessel_metrics
 from baselines.policies import ReferencePolicy
 from baselines.rollout import Trajectory, rollout
 from usv_envs import EnvConfig, PaperScenario
-from usv_envs.params import MAX_THRUST, MAX_TORQUE
-from usv_envs.scenarios import PAPER_HORIZON, build_config
+from usv_envs.core.sim_config import PAPER_HORIZON, build_config
+from usv_envs.model.params import MAX_THRUST, MAX_TORQUE
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

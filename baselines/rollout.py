@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usv_envs.control import CTRL_FIELDS
-from usv_envs.formation_sim import FormationSim, SimConfig
-from usv_envs.sim_state import RECORD_FIELDS
+from usv_envs.core.sim import FormationSim, SimConfig
+from usv_envs.core.state import RECORD_FIELDS
+from usv_envs.model.control import CTRL_FIELDS
 
 Policy = Callable[[FormationSim], np.ndarray]
 

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from usv_envs.envs.features import TERMINATION_REASONS
 from usv_envs.envs.vector import FormationVectorEnv
+from usv_envs.terms.features import TERMINATION_REASONS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

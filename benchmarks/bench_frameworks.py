@@ -34,7 +34,7 @@ def bench_torchrl(num_envs: int, blocks: int = 6, calls: int = 40) -> dict[str, 
     import torch
 
     from usv_envs import FormationVectorEnv
-    from usv_envs.torchrl_env import FormationTorchRLEnv
+    from usv_envs.envs.torchrl_env import FormationTorchRLEnv
 
     torch.set_num_threads(1)
     actions = np.random.default_rng(0).uniform(-0.2, 0.2, (num_envs, 3, 2)).astype(np.float32)
@@ -67,7 +67,7 @@ def bench_benchmarl_mappo(frames: int) -> dict[str, Any]:
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models import MlpConfig
 
-    from usv_envs.benchmarl_task import formation_task
+    from usv_envs.envs.benchmarl_task import formation_task
 
     torch.set_num_threads(1)
     config = ExperimentConfig.get_from_yaml()

@@ -3,7 +3,7 @@
 ``python -m benchmarks.bench_soa [--vessels 3072] [--steps 50] [--reps 7]`` prints JSON: ns per
 vessel and physics step (best of ``reps``, the variants taking turns) of
 
-- ``shipped_plant_rk4``: :func:`usv_envs.dynamics.plant_rk4`'s kernel;
+- ``shipped_plant_rk4``: :func:`usv_envs.model.dynamics.plant_rk4`'s kernel;
 - ``aos_vessel_major``: the order of the shipped kernels, written with this file's stage
   code: vessel by vessel, one vessel's state (a row of an (L, 6) array) through all its
   steps and RK4 stages;
@@ -17,7 +17,7 @@ vessel and physics step (best of ``reps``, the variants taking turns) of
   residual ``FormationVectorEnv`` of ``--envs`` envs (default 1024) with
   ``diagnostics=False``: env steps divided by their physics steps.
 
-All but the last use the laws of :mod:`usv_envs.dynamics` with the input held, compiled
+All but the last use the laws of :mod:`usv_envs.model.dynamics` with the input held, compiled
 with ``error_model="numpy"`` (a division by a mass then carries no zero check, which would
 block SIMD). Each
 layout's states equal the shipped kernel's to 1e-9 (checked before timing). The
@@ -35,14 +35,14 @@ import numpy as np
 from numba import njit
 
 from training.bench import best_time
-from usv_envs.dynamics import _plant_rk4, body_acceleration, kinematics
-from usv_envs.params import VesselParams
+from usv_envs.model.dynamics import _plant_rk4, body_acceleration, kinematics
+from usv_envs.model.params import VesselParams
 
 
 @njit(cache=True, error_model="numpy")
 def plant_rk4_aos(state, tu, tr, dt, n_steps, p, trig):  # pragma: no cover - compiled
     """The bare plant's RK4 on state (L, 6) = (x, y, psi, u, v, r) columns, in place, vessel
-    by vessel (the order of usv_envs.dynamics._plant_rk4; ``trig`` as in _stage_rates)."""
+    by vessel (the order of usv_envs.model.dynamics._plant_rk4; ``trig`` as in _stage_rates)."""
     h, w = 0.5 * dt, dt / 6.0
     ks = np.empty((4, 6))
     for lane in range(state.shape[0]):

@@ -80,7 +80,7 @@ def test_bench_compile_times_a_fresh_process():
 def test_bench_soa_layouts_integrate_the_same_plant():
     from benchmarks import bench_soa
 
-    # main() first checks both layouts against usv_envs.dynamics.plant_rk4 (to 1e-9)
+    # main() first checks both layouts against usv_envs.model.dynamics.plant_rk4 (to 1e-9)
     result = bench_soa.main(["--vessels", "7", "--steps", "3", "--reps", "1", "--envs", "2"])
     assert set(result) == {
         "shipped_plant_rk4",

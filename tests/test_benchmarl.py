@@ -9,7 +9,7 @@ from benchmarl.experiment import Experiment, ExperimentConfig
 from benchmarl.models import MlpConfig
 
 from usv_envs import ConfigError
-from usv_envs.benchmarl_task import formation_task
+from usv_envs.envs.benchmarl_task import formation_task
 
 
 def _experiment(algorithm, tmp_path, iterations):

@@ -1,4 +1,4 @@
-"""The conditions (usv_envs.conditions, docs/model.md#conditions): the ocean current and the
+"""The conditions (usv_envs.model.conditions, docs/model.md#conditions): the ocean current and the
 actuators' effectiveness, as physics, as arguments and as what a Scenario sets per sub-env."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import pytest
 
 import usv_envs
 from usv_envs import ConfigError, FormationVectorEnv, Scenario, formation_v0
-from usv_envs.conditions import CONDITIONS, current_velocity
-from usv_envs.dynamics import steady_surge_speed
+from usv_envs.model.conditions import CONDITIONS, current_velocity
+from usv_envs.model.dynamics import steady_surge_speed
 
 
 class StartAtRest(Scenario):
@@ -253,9 +253,9 @@ def test_the_env_integrates_the_plant_the_property_tests_test(current):
     """One physics step of the closed-loop kernel under a held input moves the hull as the
     plant-only RK4 (dynamics.plant_rk4, which the property tests check) does: the same laws,
     to rounding (the kernel turns cos/sin(psi) by series between RK4 stages)."""
-    from usv_envs.dynamics import plant_rk4
+    from usv_envs.model.dynamics import plant_rk4
 
-    config = usv_envs.scenarios.build_config(disturbance=False, path="line")
+    config = usv_envs.core.sim_config.build_config(disturbance=False, path="line")
     sim = usv_envs.FormationSim(config, n_envs=1)
     eta0 = np.array([[[0.0, 5.0, 0.3], [10.0, -3.0, -0.2], [5.0, 1.0, 1.0]]])
     nu0 = np.array([[[6.0, 0.4, 0.05], [8.0, -0.2, -0.02], [3.0, 0.1, 0.2]]])

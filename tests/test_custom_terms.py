@@ -1,5 +1,5 @@
 """The user's own observation entries, reward terms and termination conditions
-(usv_envs.envs.custom_terms)."""
+(usv_envs.terms.custom)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from usv_envs import (
     formation_v0,
     termination_reason,
 )
-from usv_envs.envs.features import REWARD_TERMS
+from usv_envs.terms.features import REWARD_TERMS
 
 
 def surge_and_sway(ctx):

@@ -23,11 +23,11 @@ README = ROOT / "README.md"
 def generated_blocks(doc: Path = ENV_DOC) -> dict[str, str]:
     """The generated blocks of ``doc`` by name."""
     if doc == MODEL_DOC:
-        from usv_envs.conditions import conditions_table
+        from usv_envs.model.conditions import conditions_table
 
         return {"conditions-table": conditions_table()}
-    from usv_envs.envs import terms
     from usv_envs.envs.config import EnvConfig
+    from usv_envs.terms import tables as terms
 
     cfg = EnvConfig()
     names = terms.observation_names(cfg)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from usv_envs.dynamics import plant_rk4, steady_surge_speed
-from usv_envs.params import VesselParams
+from usv_envs.model.dynamics import plant_rk4, steady_surge_speed
+from usv_envs.model.params import VesselParams
 
 P = VesselParams()
 

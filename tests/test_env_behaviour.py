@@ -11,8 +11,8 @@ import pytest
 from baselines.policies import EnvReferencePolicy
 from baselines.reproduce import add_arguments, run
 from usv_envs import TERMINATION_REASONS, formation_v0, termination_reason
-from usv_envs.dynamics import steady_surge_speed
-from usv_envs.envs.features import REWARD_TERMS
+from usv_envs.model.dynamics import steady_surge_speed
+from usv_envs.terms.features import REWARD_TERMS
 
 
 def _rollout(env, n_steps, seed, action_seed=0):

@@ -77,7 +77,7 @@ def test_every_n_has_a_working_default_formation(n):
 
 def test_each_reward_term_has_its_weight_argument():
     from usv_envs import EnvConfig
-    from usv_envs.envs.features import REWARD_TERMS, WEIGHT_KEYS
+    from usv_envs.terms.features import REWARD_TERMS, WEIGHT_KEYS
 
     expected = ["termination_penalty" if t == "termination" else f"w_{t}" for t in REWARD_TERMS]
     assert list(WEIGHT_KEYS) == expected
@@ -88,7 +88,7 @@ def test_random_scenario_options_are_the_random_arguments():
     """RandomScenario(legs=...) and the flat random_* arguments are one declaration: the same
     option gives the same episodes, and a bad option is refused either way."""
     from usv_envs import ConfigError, RandomScenario, formation_v0
-    from usv_envs.envs.scenario import RANDOM_OPTIONS
+    from usv_envs.scenarios.random import RANDOM_OPTIONS
 
     flat = formation_v0.parallel_env(scenario="random", random_legs=(2, 2), random_speed=(5, 6))
     task = formation_v0.parallel_env(scenario=RandomScenario(legs=(2, 2), speed=(5, 6)))

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from usv_envs.formation_sim import FormationSim
-from usv_envs.guidance import analytic_rd, frenet_errors, los_heading, path_parameter_rate
-from usv_envs.scenarios import build_config
-from usv_envs.sim_state import SeaKernelParams
+from usv_envs.core.sim import FormationSim
+from usv_envs.core.sim_config import build_config
+from usv_envs.core.state import SeaKernelParams
+from usv_envs.model.guidance import analytic_rd, frenet_errors, los_heading, path_parameter_rate
 
 
 def test_frenet_errors_on_known_geometry():
@@ -75,8 +75,8 @@ def test_observer_converges_to_constant_disturbance_at_rate_k_e(k_e):
 
 
 def test_path_parameter_rate_from_body_velocities_matches_eq_6():
-    from usv_envs.guidance import path_parameter_rate_body
-    from usv_envs.paths import wrap
+    from usv_envs.model.guidance import path_parameter_rate_body
+    from usv_envs.model.paths import wrap
 
     rng = np.random.default_rng(3)
     for _ in range(500):
@@ -96,8 +96,13 @@ def test_controller_outputs_and_cached_geometry_describe_the_current_state(scena
     """After any step, ctrl and the kernel's geometry cache (what the next RK4 step starts
     from) equal a direct evaluation of the laws' definitions at the current state."""
     from usv_envs import FormationVectorEnv
-    from usv_envs.control import C
-    from usv_envs.paths import base_point, offset_path_point, offset_path_tangent, offset_point
+    from usv_envs.model.control import C
+    from usv_envs.model.paths import (
+        base_point,
+        offset_path_point,
+        offset_path_tangent,
+        offset_point,
+    )
 
     venv = FormationVectorEnv(4, scenario=scenario, action_mode="residual")
     venv.reset(seed=11)
@@ -148,7 +153,7 @@ def test_one_call_of_n_steps_equals_n_calls_of_one_step(use_reference):
 def test_rk4_heading_rotation_equals_cos_and_sin_to_rounding():
     """The RK4 stages turn cos/sin(psi) by the stage's heading change with a series below
     SMALL_ANGLE and call cos/sin above it; both equal the direct functions to rounding."""
-    from usv_envs.closed_loop import SMALL_ANGLE, rotated
+    from usv_envs.core.closed_loop import SMALL_ANGLE, rotated
 
     rng = np.random.default_rng(4)
     for a0, d in zip(rng.uniform(-8, 8, 2000), rng.uniform(-0.3, 0.3, 2000), strict=True):

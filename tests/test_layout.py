@@ -1,4 +1,4 @@
-"""The flat layouts generated from their declarations (usv_envs.layout)."""
+"""The flat layouts generated from their declarations (usv_envs.core.layout)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from usv_envs.layout import Block, picker, size_function, views_function
-from usv_envs.params import VesselParams, controller_params
-from usv_envs.sim_state import (
+from usv_envs.core.layout import Block, picker, size_function, views_function
+from usv_envs.core.state import (
     STATE_BLOCKS,
     SeaKernelParams,
     SimState,
@@ -16,6 +15,7 @@ from usv_envs.sim_state import (
     state_size,
     unpack_params,
 )
+from usv_envs.model.params import VesselParams, controller_params
 
 BLOCKS = (Block("a", ("n", 2), "first"), Block("b", (3,), "second"), Block("c", ("n",), "third"))
 views = views_function("example_views", BLOCKS, ("n",), "Example views.")

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from usv_envs.path_library import line_path, make_path, paper_path, uturn_path, waypoint_path
-from usv_envs.paths import Path
+from usv_envs.model.path_library import line_path, make_path, paper_path, uturn_path, waypoint_path
+from usv_envs.model.paths import Path
 
 
 def test_paper_path_reconstruction_a():
@@ -117,7 +117,7 @@ def _project_numpy(path, point, offset, frame, s_range):
 
 def test_compiled_projection_equals_the_numpy_search_bit_for_bit():
     from usv_envs import RandomScenario
-    from usv_envs.envs.scenario import random_path
+    from usv_envs.scenarios.random import random_path
 
     rng = np.random.default_rng(0)
     scenario = RandomScenario()
@@ -148,7 +148,7 @@ def test_path_pickles_and_compares():
 def test_offset_path_tangent_matches_offset_path_point(frame, offset):
     """The RK4 stages' atan2-free form gives the same point and unit tangent, including an
     offset beyond the turn radius (the offset path then runs backwards: chi + pi)."""
-    from usv_envs.paths import offset_path_point, offset_path_tangent
+    from usv_envs.model.paths import offset_path_point, offset_path_tangent
 
     p = waypoint_path([[0, 0], [500, 0], [500, 400], [0, 900]], 120)
     ox, oy = offset
@@ -161,7 +161,7 @@ def test_offset_path_tangent_matches_offset_path_point(frame, offset):
 
 def test_segment_table_trig_columns_give_the_direct_formulas():
     """Lines and arcs read cos/sin(chi0) from the table; the points equal the direct forms."""
-    from usv_envs.paths import COS0, SIN0, base_point, segment_table
+    from usv_envs.model.paths import COS0, SIN0, base_point, segment_table
 
     p = waypoint_path([[0, 0], [500, 0], [500, 400], [0, 900]], 120)
     table = segment_table(p.segments)
@@ -188,7 +188,7 @@ def test_segment_table_trig_columns_give_the_direct_formulas():
 
 
 def test_wrap_fast_path_agrees_with_the_modulo_form():
-    from usv_envs.paths import wrap
+    from usv_envs.model.paths import wrap
 
     for a in np.linspace(-20.0, 20.0, 4001):
         assert wrap(a) == pytest.approx((a + math.pi) % (2 * math.pi) - math.pi, abs=1e-12)
@@ -199,7 +199,12 @@ def test_wrap_fast_path_agrees_with_the_modulo_form():
 @pytest.mark.parametrize("offset", [(0.0, 0.0), (0.0, 100.0), (0.0, -150.0), (40.0, -60.0)])
 def test_trig_free_curvature_and_speed_factor_equal_the_full_evaluation(frame, offset):
     """The observation kernel reads only curvature and |dp/ds|: the same numbers, exactly."""
-    from usv_envs.paths import curvature_at, offset_path_point, offset_speed_factor, path_point
+    from usv_envs.model.paths import (
+        curvature_at,
+        offset_path_point,
+        offset_speed_factor,
+        path_point,
+    )
 
     p = waypoint_path([[0, 0], [500, 0], [500, 400], [0, 900]], 120)
     ox, oy = offset

@@ -6,12 +6,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from usv_envs.dynamics import plant_rk4
-from usv_envs.guidance import frenet_errors, los_heading
-from usv_envs.params import VesselParams
-from usv_envs.path_library import waypoint_path
-from usv_envs.paths import wrap
-from usv_envs.sea import sea_params, simulate_sea
+from usv_envs.model.dynamics import plant_rk4
+from usv_envs.model.guidance import frenet_errors, los_heading
+from usv_envs.model.params import VesselParams
+from usv_envs.model.path_library import waypoint_path
+from usv_envs.model.paths import wrap
+from usv_envs.model.sea import sea_params, simulate_sea
 
 FAST = settings(max_examples=40, deadline=None)
 

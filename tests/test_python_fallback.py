@@ -1,6 +1,6 @@
 """The fallbacks give the numbers of the compiled kernels: with NUMBA_DISABLE_JIT=1 the
 kernels run as plain Python (for debugging), and with USV_ENVS_PLAIN_NUMBA=1 they are
-compiled without numba's internals (usv_envs.numba_ext)."""
+compiled without numba's internals (usv_envs.jit.boundary)."""
 
 from __future__ import annotations
 
@@ -60,20 +60,20 @@ def test_the_plain_numba_fallback_gives_the_compiled_numbers(tmp_path):
 
 TRIAL_FAILS = """
 import sys, types, warnings
-broken = types.ModuleType("usv_envs.numba_fast")
+broken = types.ModuleType("usv_envs.jit.fast")
 def trial():
     raise RuntimeError("a numba whose internals changed")
 broken.trial = trial
-sys.modules["usv_envs.numba_fast"] = broken  # what numba_ext imports and tries
+sys.modules["usv_envs.jit.fast"] = broken  # what the boundary imports and tries
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
     import usv_envs
-from usv_envs import numba_ext
-from usv_envs.dynamics import steady_surge_speed
+from usv_envs.jit import boundary as numba_ext
+from usv_envs.model.dynamics import steady_surge_speed
 messages = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
 print(numba_ext.FAST, numba_ext.PLAIN, numba_ext.COMPILED_GENERATORS, numba_ext.UNCOUNTED)
 print(messages)
-print(round(steady_surge_speed(3400.0), 6), usv_envs.paths.wrap(7.0))
+print(round(steady_surge_speed(3400.0), 6), usv_envs.model.paths.wrap(7.0))
 """
 
 

@@ -147,7 +147,7 @@ def test_borrowed_block_is_the_reshaped_slice_compiled_and_in_python():
     shape and C strides as the Python slice-and-reshape, and writes land in the buffer."""
     from numba import njit
 
-    from usv_envs.numba_ext import borrowed_block
+    from usv_envs.core.layout import borrowed_block
 
     @njit
     def cut_and_mark(buf):
@@ -170,8 +170,8 @@ def test_an_inlined_law_runs_in_compiled_callers_and_from_python():
     call from Python goes to its wrapped twin; both give the Python function's numbers."""
     from numba import njit
 
-    from usv_envs.numba_ext import FAST
-    from usv_envs.paths import wrap
+    from usv_envs.jit.boundary import FAST
+    from usv_envs.model.paths import wrap
 
     @njit
     def wrap_all(angles, out):
@@ -195,7 +195,7 @@ def test_an_inline_jitable_helper_is_only_inlined_and_plain_to_python():
     its own; Python calls the function as it is. Both give the function's numbers."""
     from numba import njit
 
-    from usv_envs.numba_ext import FAST, inline_jitable
+    from usv_envs.jit.boundary import FAST, inline_jitable
 
     def halves(total, k):
         return total // 2 + k, total - total // 2
@@ -224,7 +224,7 @@ def test_kernels_that_count_no_references_return_and_take_nothing_counted():
     Generator (unboxing one counts a reference that nothing would release)."""
     from numba.core import types
 
-    from usv_envs.numba_ext import FAST, KERNELS
+    from usv_envs.jit.boundary import FAST, KERNELS
 
     if not KERNELS:
         pytest.skip("NUMBA_DISABLE_JIT: no compiled kernels")
@@ -256,11 +256,11 @@ def test_every_compiled_function_sets_whether_it_counts_references():
 
     from numba.core.registry import CPUDispatcher
 
-    from usv_envs import numba_ext
+    from usv_envs.jit import boundary as numba_ext
 
     if not numba_ext.FAST:
         pytest.skip("only the fast internals switch reference counting off")
-    from usv_envs.numba_fast import InlineJitable
+    from usv_envs.jit.fast import InlineJitable
 
     env = formation_v0.parallel_env(action_mode="residual")
     env.reset(seed=0)
@@ -332,7 +332,7 @@ def test_steps_and_resets_leave_no_compiled_allocation_behind():
 def test_a_path_gives_its_kernels_one_array_type():
     """Users see a read-only segment table; the kernels get a writable array with the same
     numbers (numba types a read-only array apart, and each path law compiled twice)."""
-    from usv_envs.paths import Path
+    from usv_envs.model.paths import Path
 
     path = Path.from_pieces((0.0, 0.0), 0.0, [(10.0, 0.0), (5.0, 0.1)])
     assert not path.table.flags.writeable
@@ -348,7 +348,7 @@ def test_state_fields_tile_the_kernel_buffer_and_copies_keep_it():
     """The kernels see a SimState as one buffer (sim_state.state_views): every float field
     is a view of it, the fields cover it exactly once, and a copy is a new buffer with the
     same layout."""
-    from usv_envs.sim_state import SimState, state_size
+    from usv_envs.core.state import SimState, state_size
 
     st = SimState.empty(3, 4, 5)
     floats = [name for name in SimState._fields if name not in ("n_segments", "buf")]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from usv_envs.sea import sea_params, simulate_sea, stationary_covariance, van_loan
+from usv_envs.model.sea import sea_params, simulate_sea, stationary_covariance, van_loan
 
 
 @pytest.mark.parametrize("dt", [0.02, 0.05, 0.2])
@@ -85,7 +85,7 @@ def test_compiled_normals_are_numpys_normals_bit_for_bit():
     """The sea noise is drawn in compiled code: the same numbers as rng.standard_normal, and
     the generator is left in the same state (over enough draws to reach the ziggurat's
     wedge and tail branches many times)."""
-    from usv_envs.sea import fill_standard_normal
+    from usv_envs.model.sea import fill_standard_normal
 
     for seed in (0, 7):
         ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
@@ -104,8 +104,8 @@ def test_batched_refill_draws_numpys_normals_from_each_envs_generator(kernel):
     import copy
     import pickle
 
-    from usv_envs import sea
-    from usv_envs.numba_ext import GeneratorTable
+    from usv_envs.jit.boundary import GeneratorTable
+    from usv_envs.model import sea
 
     refill_noise = getattr(sea, kernel)
 

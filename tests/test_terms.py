@@ -1,4 +1,4 @@
-"""The declared term tables (usv_envs.envs.terms) are the ones both backends compute."""
+"""The declared term tables (usv_envs.terms.tables) are the ones both backends compute."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from usv_envs import FormationVectorEnv
-from usv_envs.control import C
-from usv_envs.envs.features import Features
-from usv_envs.envs.terms import (
+from usv_envs.model.control import C
+from usv_envs.terms.features import Features
+from usv_envs.terms.tables import (
     OBSERVATIONS,
     REWARD_TERMS,
     TERMINATION_REASONS,
@@ -55,8 +55,8 @@ def test_observation_rows_cover_every_option():
 def test_row_functions_are_called_with_the_inputs_they_name():
     from numba import njit
 
-    from usv_envs.envs import features_kernel
-    from usv_envs.envs.terms import ObservationRow
+    from usv_envs.terms import kernel as features_kernel
+    from usv_envs.terms.tables import ObservationRow
 
     @njit
     def reads_unknown(wind, b, i, o, k):  # pragma: no cover - not compiled

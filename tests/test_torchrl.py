@@ -12,7 +12,7 @@ pytest.importorskip("torchrl", reason='needs the torchrl extra: pip install -e "
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from usv_envs import formation_v0  # noqa: E402
-from usv_envs.torchrl_env import FormationTorchRLEnv  # noqa: E402
+from usv_envs.envs.torchrl_env import FormationTorchRLEnv  # noqa: E402
 
 
 def test_specs_pass_torchrl_checker():
@@ -76,9 +76,9 @@ def test_partial_reset_of_a_running_sub_env():
 def test_missing_torchrl_is_one_clear_import_error(monkeypatch):
     for name in ("torchrl", "torchrl.data", "torchrl.envs"):
         monkeypatch.setitem(sys.modules, name, None)  # as if not installed
-    monkeypatch.delitem(sys.modules, "usv_envs.torchrl_env")
+    monkeypatch.delitem(sys.modules, "usv_envs.envs.torchrl_env")
     with pytest.raises(ImportError, match=r"usv-envs\[torchrl\]"):
-        importlib.import_module("usv_envs.torchrl_env")
+        importlib.import_module("usv_envs.envs.torchrl_env")
 
 
 def test_throughput_benchmark_runs():

@@ -201,8 +201,8 @@ def _assert_same_infos(a: dict, b: dict) -> None:
 def test_threaded_refill_keeps_a_shared_generator_on_one_thread():
     """Envs that share one generator (a caller's choice in FormationSim) draw from it in env
     order, as serially: drawing it from two threads at once would race."""
-    from usv_envs.formation_sim import FormationSim, SimConfig
-    from usv_envs.scenarios import paper_initial_state
+    from usv_envs.core.sim import FormationSim, SimConfig
+    from usv_envs.core.sim_config import paper_initial_state
 
     def run(num_threads):
         sim = FormationSim(SimConfig(), n_envs=4, num_threads=num_threads)
@@ -223,8 +223,8 @@ def test_threaded_refill_keeps_a_shared_generator_on_one_thread():
 def test_sea_noise_stream_does_not_depend_on_how_steps_are_grouped(calls):
     """Noise is drawn in chunks; any grouping of physics steps into calls (including one
     longer than a chunk) consumes the same stream and gives the same trajectory."""
-    from usv_envs.formation_sim import FormationSim, SimConfig
-    from usv_envs.scenarios import paper_initial_state
+    from usv_envs.core.sim import FormationSim, SimConfig
+    from usv_envs.core.sim_config import paper_initial_state
 
     def run(groups):
         sim = FormationSim(SimConfig(), n_envs=2)
@@ -310,7 +310,7 @@ def test_one_call_step_equals_the_separate_calls(mode, conditions):
 
 
 def test_step_constant_positions_follow_their_declaration():
-    from usv_envs.envs import step_kernel
+    from usv_envs.envs import step as step_kernel
 
     for k, name in enumerate(step_kernel.CONSTANT_SCALARS):
         assert getattr(step_kernel, f"_{name.upper()}") == k, name

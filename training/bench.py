@@ -102,10 +102,10 @@ def bench_floor(reps: int = 7) -> dict[str, float]:
     with the input held (no sea filter, observer, controller, path or features). The budget is
     what VECTOR_TARGET leaves on all of the host's cores in residual mode (default decimation).
     """
-    from usv_envs.dynamics import plant_rk4
+    from usv_envs.core.state import NOISE_WIDTH
     from usv_envs.envs.config import EnvConfig
-    from usv_envs.sea import fill_standard_normal
-    from usv_envs.sim_state import NOISE_WIDTH
+    from usv_envs.model.dynamics import plant_rk4
+    from usv_envs.model.sea import fill_standard_normal
 
     rng = np.random.default_rng(0)
     normals = np.empty(500_000)

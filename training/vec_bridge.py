@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from usv_envs.envs.features import TERMINATION_REASONS
 from usv_envs.envs.vector import FormationVectorEnv
+from usv_envs.terms.features import TERMINATION_REASONS
 
 
 class SharedPolicyVecEnv(VecEnv):

@@ -1,9 +1,9 @@
 """usv_envs: formation control of underactuated surface vessels as PettingZoo/Gymnasium envs."""
 
-# numba_ext first: in its plain fallback it moves numba's cache before any kernel is declared.
-from usv_envs import numba_ext  # noqa: F401, I001
+# The numba boundary first: its plain fallback moves numba's cache before any kernel exists.
+from usv_envs.jit import boundary  # noqa: F401, I001
 from usv_envs import formation_v0
-from usv_envs.conditions import CONDITIONS, current_velocity
+from usv_envs.model.conditions import CONDITIONS, current_velocity
 from usv_envs.envs import (
     ConfigError,
     EnvConfig,
@@ -12,17 +12,16 @@ from usv_envs.envs import (
     USVPathFollowingEnv,
 )
 from usv_envs.envs.agent_vector import AgentVectorEnv
-from usv_envs.envs.custom_terms import ObservationTerm, RewardTerm, TermContext, TerminationTerm
-from usv_envs.envs.features import TERMINATION_REASONS, termination_reason
-from usv_envs.envs.scenario import PaperScenario, RandomScenario
-from usv_envs.envs.scenario_base import Scenario
+from usv_envs.terms.custom import ObservationTerm, RewardTerm, TermContext, TerminationTerm
+from usv_envs.terms.features import TERMINATION_REASONS, termination_reason
+from usv_envs.scenarios import PaperScenario, RandomScenario, Scenario
 from usv_envs.envs.vector import FormationVectorEnv
-from usv_envs.formation_sim import FormationSim, SimConfig, default_offsets
-from usv_envs.params import ControllerParams, VesselParams, controller_params, model_pair
-from usv_envs.path_library import line_path, make_path, paper_path, uturn_path, waypoint_path
-from usv_envs.paths import Path
+from usv_envs.core.sim import FormationSim, SimConfig, default_offsets
+from usv_envs.model.params import ControllerParams, VesselParams, controller_params, model_pair
+from usv_envs.model.path_library import line_path, make_path, paper_path, uturn_path, waypoint_path
+from usv_envs.model.paths import Path
 from usv_envs.registration import ENV_IDS, register_envs
-from usv_envs.sea import SeaParams, sea_params
+from usv_envs.model.sea import SeaParams, sea_params
 
 __version__ = "0.1.0"
 

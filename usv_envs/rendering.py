@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from usv_envs.paths import X0, Y0
+from usv_envs.model.paths import X0, Y0
 
 COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14), (148, 103, 189))
 COLORS += ((140, 86, 75),)

@@ -10,19 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from usv_envs.conditions import MAX_CURRENT_SPEED
-from usv_envs.envs.config_checks import Checker, ConfigError, plain, short_repr
-from usv_envs.envs.custom_terms import CUSTOM_TERM_KEYS, check_terms
-from usv_envs.envs.scenario import (
-    RANDOM_DEFAULTS,
-    RANDOM_OPTIONS,
-    RandomScenario,
-    check_random_options,
-    scenario_of,
-)
-from usv_envs.envs.scenario_base import Scenario
-from usv_envs.envs.terms import REWARDS, WEIGHT_KEYS, observation_names
-from usv_envs.params import (
+from usv_envs.config_checks import Checker, ConfigError, plain, short_repr
+from usv_envs.envs.setup import scenario_of
+from usv_envs.model.conditions import MAX_CURRENT_SPEED
+from usv_envs.model.params import (
     DAMPING_FACTOR,
     MASS_FACTOR,
     MAX_THRUST,
@@ -31,7 +22,16 @@ from usv_envs.params import (
     OFFSET_FRAMES,
     RD_SOURCES,
 )
-from usv_envs.sea import SEA_STATES
+from usv_envs.model.sea import SEA_STATES
+from usv_envs.scenarios.base import Scenario
+from usv_envs.scenarios.random import (
+    RANDOM_DEFAULTS,
+    RANDOM_OPTIONS,
+    RandomScenario,
+    check_random_options,
+)
+from usv_envs.terms.custom import CUSTOM_TERM_KEYS, check_terms
+from usv_envs.terms.tables import REWARDS, WEIGHT_KEYS, observation_names
 
 SCENARIOS = ("paper", "random")
 ACTION_MODES = ("full", "residual")
@@ -105,7 +105,7 @@ class EnvConfig:
         (0.0, 25.0, 50.0, 100.0, 200.0), "distances of the curvature preview [m]"
     )
     # The random scenario's options (random_legs, ..., random_speed): one argument per row of
-    # envs/scenario.py::RANDOM_OPTIONS, with the row's default and meaning.
+    # scenarios/random.py::RANDOM_OPTIONS, with the row's default and meaning.
     for _name, _default, _meaning in RANDOM_OPTIONS:
         __annotations__[f"random_{_name}"] = type(_default).__name__
         vars()[f"random_{_name}"] = _arg(_default, _meaning)

@@ -11,12 +11,12 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
+from usv_envs.core.sim import FormationSim
 from usv_envs.envs.config import EnvConfig
-from usv_envs.envs.features import OBS_LIMIT, Features
 from usv_envs.envs.inputs import checked_seed, real_action_array
-from usv_envs.envs.pipeline import StepPipeline
-from usv_envs.envs.scenario import reset_envs, sim_config
-from usv_envs.formation_sim import FormationSim
+from usv_envs.envs.setup import reset_envs, sim_config
+from usv_envs.envs.step import StepPipeline
+from usv_envs.terms.features import OBS_LIMIT, Features
 
 TRAIL_LENGTH = 4000  # rendered trail, in env steps
 
@@ -71,7 +71,7 @@ class FormationParallelEnv(ParallelEnv):
 
     ## Rewards
 
-    Per agent and env step, a sum of weighted named terms (``usv_envs.envs.features.
+    Per agent and env step, a sum of weighted named terms (``usv_envs.terms.features.
     REWARD_TERMS``: cross_track, along_track, formation, speed, effort, action_rate, team,
     progress, alive, termination), each reported in ``info`` as ``reward_<term>`` (they add
     up to the reward) and weighted by the argument ``w_<term>``; docs/environment.md#rewards
@@ -101,7 +101,7 @@ class FormationParallelEnv(ParallelEnv):
 
     ## Info
 
-    Per agent, after ``reset`` and every step (``usv_envs.envs.info`` lists them with units):
+    Per agent, after ``reset`` and every step (``usv_envs.terms.info`` lists them with units):
     ``time``, ``cross_track_error``, ``along_track_error``, ``formation_error``,
     ``heading_error``, ``speed``, ``speed_over_ground``, ``control_energy``, the reward
     terms ``reward_<term>`` (0 after a reset), the arrays ``tau``, ``tau_reference``,

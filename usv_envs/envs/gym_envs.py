@@ -13,8 +13,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from usv_envs.envs.features import OBS_LIMIT
 from usv_envs.envs.formation import FormationParallelEnv
+from usv_envs.terms.features import OBS_LIMIT
 
 
 class _SingleVessel(FormationParallelEnv):

@@ -11,12 +11,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from usv_envs.core.sim import FormationSim
 from usv_envs.envs.config import ConfigError, EnvConfig
-from usv_envs.envs.features import OBS_LIMIT, TERMINATION_REASONS, Features
 from usv_envs.envs.inputs import checked_seeds, real_action_array
-from usv_envs.envs.pipeline import StepPipeline
-from usv_envs.envs.scenario import reset_envs, sim_config
-from usv_envs.formation_sim import FormationSim
+from usv_envs.envs.setup import reset_envs, sim_config
+from usv_envs.envs.step import StepPipeline
+from usv_envs.terms.features import OBS_LIMIT, TERMINATION_REASONS, Features
 
 MAX_ENVS = 1 << 20  # sub-envs
 MAX_VESSELS = 1 << 22  # vessels in all sub-envs together (about 2 kB of state each)

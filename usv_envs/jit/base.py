@@ -1,0 +1,77 @@
+"""What both modes of the numba boundary share (:mod:`usv_envs.jit.boundary`, and the fast
+internals of :mod:`usv_envs.jit.fast`): numba's disk cache keyed on the package's source,
+and the address rows of Generators."""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+
+import numpy as np
+from numba import njit
+from numba.core import config
+
+
+def package_stamp(root: str | None = None) -> str:
+    """A digest of the source of every module of the package (under ``root``)."""
+    root = os.path.dirname(os.path.abspath(__file__)) if root is None else root
+    digest = hashlib.sha256()
+    for folder, subfolders, files in os.walk(root):
+        subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
+        for name in sorted(f for f in files if f.endswith(".py")):
+            path = os.path.join(folder, name)
+            digest.update(os.path.relpath(path, root).encode() + b"\0")
+            with open(path, "rb") as source:
+                digest.update(source.read())
+    return digest.hexdigest()
+
+
+# numba files a cached function under its own source file's stamp, so a kernel whose law
+# (inlined from another file) changed would load stale code; the package's compiled
+# functions are filed under the stamp of the whole package instead.
+PACKAGE_STAMP = package_stamp()
+
+
+def cached(dispatcher):
+    """``dispatcher`` with numba's disk cache, its entries valid while no source file of the
+    package changes (numba's own cache checks the function's file only). With a numba whose
+    cache classes differ, numba's own cache."""
+    if config.DISABLE_JIT:
+        return dispatcher
+    try:
+        from numba.core.caching import FunctionCache
+
+        cache = FunctionCache(dispatcher.py_func)
+        index = cache._cache_file
+        index._source_stamp = (index._source_stamp, PACKAGE_STAMP)
+    except (ImportError, AttributeError, TypeError):  # pragma: no cover - another numba
+        dispatcher.enable_caching()
+        return dispatcher
+    dispatcher._cache = cache
+    return dispatcher
+
+
+def jit(**options):
+    """``numba.njit(**options)``, cached on disk with :func:`cached`."""
+
+    def decorate(function):
+        if config.DISABLE_JIT:
+            return function
+        return cached(njit(**options)(function))
+
+    return decorate
+
+
+# Columns of an address row, in the order of numba's bit-generator data model.
+ADDRESS_FIELDS = ("state_address", "state", "next_uint64", "next_uint32", "next_double", "bitgen")
+N_ADDRESS = len(ADDRESS_FIELDS)
+
+
+def address_row(rng: np.random.Generator) -> np.ndarray:
+    """:func:`generator_addresses` without keeping ``rng`` for the plain fallback."""
+    c = rng.bit_generator.ctypes
+    as_int = [ctypes.cast(f, ctypes.c_void_p).value for f in (c.next_uint64, c.next_uint32)]
+    next_double = ctypes.cast(c.next_double, ctypes.c_void_p).value
+    row = [c.state_address, c.state.value, *as_int, next_double, c.bit_generator.value]
+    return np.array(row, dtype=np.uint64)

@@ -1,0 +1,156 @@
+"""Conditions: the per-env and per-vessel physics a scenario sets at each reset
+(docs/model.md#conditions).
+
+A condition is a declared block of the simulation state with a declared default, written at
+reset and read by name in the physics kernel. Each row below gives its name, its shape per
+env (``"n_vessels"`` for one value per vessel), its default, its bounds and its meaning; the
+state layout (:data:`usv_envs.core.state.STATE_BLOCKS`), the defaults a new state starts
+from, the checks of what a :class:`~usv_envs.Scenario` hands the env and the docs table all
+derive from the rows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, NamedTuple
+
+import numpy as np
+
+MAX_CURRENT_SPEED = 5.0  # [m/s]: the strongest tidal races run at about 4.5 m/s
+
+
+class Condition(NamedTuple):
+    """One condition: a block of per-env state (``shape`` after the env axis)."""
+
+    name: str
+    shape: tuple[int | str, ...]
+    default: float
+    low: float  # bounds of each entry, or of the vector's length if it is ``norm``
+    high: float
+    doc: str
+    norm: str = ""  # what the bounds hold if not each entry: the vector's length ("speed")
+
+
+CONDITIONS = (
+    Condition(
+        "current",
+        (2,),
+        0.0,
+        0.0,
+        MAX_CURRENT_SPEED,
+        "ocean current velocity over ground, earth frame (x east, y north) [m/s]",
+        norm="speed",
+    ),
+    Condition(
+        "effectiveness",
+        ("n_vessels", 2),
+        1.0,
+        0.0,
+        1.0,
+        "actuator effectiveness per vessel: applied / commanded (thrust, torque) [-]",
+    ),
+)
+CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
+BY_NAME = {c.name: c for c in CONDITIONS}
+EFFECTIVENESS_KEYS = ("thrust_effectiveness", "torque_effectiveness")  # columns of effectiveness
+
+
+def current_velocity(speed: float, direction: float) -> np.ndarray:
+    """The earth-frame current (x, y) [m/s] of ``speed`` [m/s] flowing toward ``direction``
+    [deg, measured like the heading psi: 0 along +x (east), 90 along +y (north)]."""
+    quarter, rest = divmod(direction, 90.0)
+    if rest == 0.0:  # exact along the axes (cos 90 deg is not 0 in floating point)
+        unit = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))[int(quarter) % 4]
+    else:
+        angle = math.radians(direction)
+        unit = (math.cos(angle), math.sin(angle))
+    return np.array([speed * unit[0], speed * unit[1]])
+
+
+def shape_of(condition: Condition, n_vessels: int) -> tuple[int, ...]:
+    """The condition's shape for one env of ``n_vessels`` vessels."""
+    return tuple(n_vessels if d == "n_vessels" else int(d) for d in condition.shape)
+
+
+def default_conditions(n_vessels: int) -> dict[str, np.ndarray]:
+    """Every condition at its declared default, for one env."""
+    return {c.name: np.full(shape_of(c, n_vessels), c.default) for c in CONDITIONS}
+
+
+def checked_conditions(values: Any, n_vessels: int, where: str) -> dict[str, np.ndarray]:
+    """``values`` (a mapping of condition names to arrays, for one env) as float64 arrays of
+    the declared shapes, conditions it leaves out at their defaults.
+
+    Raises ValueError naming ``where`` (the method and the sub-env) for a value that is not a
+    mapping of declared names to finite numbers of the declared shape within the bounds.
+    """
+    if not isinstance(values, Mapping):
+        raise ValueError(
+            f"{where} must return a mapping of conditions, got {type(values).__name__}"
+        )
+    unknown = [k for k in values if k not in CONDITION_NAMES]
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown condition {unknown[0]!r}; conditions: {CONDITION_NAMES}"
+        )
+    out = default_conditions(n_vessels)
+    for condition in CONDITIONS:
+        if condition.name not in values:
+            continue
+        name, shape = condition.name, shape_of(condition, n_vessels)
+        try:
+            value = np.array(values[name], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: {name} must be numbers of shape {shape}") from None
+        if value.shape != shape:
+            raise ValueError(f"{where}: {name} has shape {value.shape}, expected {shape}")
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{where}: {name} must be finite, got {value.tolist()}")
+        size = np.linalg.norm(value) if condition.norm else value
+        if np.any(size < condition.low) or np.any(size > condition.high):
+            what = f"its {condition.norm}" if condition.norm else "each entry"
+            raise ValueError(
+                f"{where}: {name}: {what} must be in [{condition.low:g}, {condition.high:g}], "
+                f"got {value.tolist()}"
+            )
+        out[name] = value
+    return out
+
+
+def conditions_table() -> str:
+    """The Markdown table of the conditions (docs/model.md#conditions)."""
+    rows = ["| condition | shape per env | default | bounds | meaning |", "|---|---|---|---|---|"]
+    for c in CONDITIONS:
+        shape = "(" + ", ".join(str(d) for d in c.shape) + ("," if len(c.shape) == 1 else "") + ")"
+        bounds = f"{c.norm} <= {c.high:g}" if c.norm else f"[{c.low:g}, {c.high:g}]"
+        rows.append(f"| `{c.name}` | `{shape}` | {c.default:g} | {bounds} | {c.doc} |")
+    return "\n".join(rows) + "\n"
+
+
+def effectiveness_of(
+    faults: Mapping[str, Mapping[str, float]] | None, n_vessels: int
+) -> np.ndarray:
+    """The (n_vessels, 2) effectiveness that ``faults`` (the ``actuator_faults`` argument:
+    agent name -> {"thrust_effectiveness": ..., "torque_effectiveness": ...}) gives; a vessel
+    or a key it leaves out is at 1."""
+    effectiveness = np.ones((n_vessels, 2))
+    for agent, spec in (faults or {}).items():
+        i = int(agent.removeprefix("usv_"))
+        for column, key in enumerate(EFFECTIVENESS_KEYS):
+            if key in spec:
+                effectiveness[i, column] = float(spec[key])
+    return effectiveness
+
+
+def argument_conditions(
+    n_vessels: int,
+    current_speed: float,
+    current_direction: float,
+    actuator_faults: Mapping[str, Mapping[str, float]] | None,
+) -> dict[str, np.ndarray]:
+    """The conditions the constructor arguments set for every episode."""
+    return {
+        "current": current_velocity(current_speed, current_direction),
+        "effectiveness": effectiveness_of(actuator_faults, n_vessels),
+    }

@@ -1,0 +1,182 @@
+"""Per-agent diagnostics of the formation env's ``info`` dicts, gathered in one compiled call.
+
+Building a dozen dict entries per agent from numpy reads cost more than the physics of a
+step; the scalars are gathered here into one (B, N, K) array, and the env turns each row
+into a dict with one ``tolist``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from usv_envs.core.layout import column_index
+from usv_envs.core.state import KIN, N_RECORD, RECORD
+from usv_envs.jit.boundary import kernel
+from usv_envs.model.control import C
+from usv_envs.terms.tables import REWARD_TERMS
+
+# Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.
+INFO_SCALARS = (
+    "time",  # [s]
+    "cross_track_error",  # y_e [m]
+    "along_track_error",  # x_e [m]
+    "formation_error",  # distance to the leader's structure point [m]
+    "heading_error",  # psi - psi_ref [rad]
+    "speed",  # |(u, v)|, through the water [m/s]
+    "speed_over_ground",  # |(x_dot, y_dot)|: through the water plus the current [m/s]
+    "control_energy",  # int (tau_u/max_thrust)^2 + (tau_r/max_torque)^2 dt so far, commanded [s]
+)
+_S = column_index(INFO_SCALARS)
+_TIME, _CROSS, _ALONG, _FORMATION = (
+    _S["time"],
+    _S["cross_track_error"],
+    _S["along_track_error"],
+    _S["formation_error"],
+)
+_HEADING, _SPEED, _SOG, _ENERGY = (
+    _S["heading_error"],
+    _S["speed"],
+    _S["speed_over_ground"],
+    _S["control_energy"],
+)
+# Every scalar key of a step's info, in the column order of the gathered array.
+INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
+# InfoGatherer's vector block per vessel: the simulator's record (RECORD_FIELDS), then these
+# pairs, in this order; the last two (the conditions) only in the block of an env that has
+# conditions (EnvConfig.has_conditions).
+_PAIRS = ("tau_reference", "position", "current", "actuator_effectiveness")
+_REF, _POS, _CURRENT, _EFFECT = (N_RECORD + 2 * k for k in range(len(_PAIRS)))
+N_INFO_VECTOR = N_RECORD + 2 * len(_PAIRS)
+# Vector entries: (key, first, last + 1) columns of the vector block: the input applied to
+# the hull [N, N m], the lumped disturbance the observer targets, the observer's estimate and
+# the sea forces [N, N, N m], the reference controller's input [N, N m], the position [m,
+# earth frame]; with conditions, the input commanded [N, N m] and the active conditions: the
+# current [m/s, earth frame] and the actuators' effectiveness (thrust, torque) [-].
+INFO_VECTOR_SLICES = (
+    ("tau", RECORD["tau_u"], RECORD["tau_r"] + 1),
+    ("disturbance", RECORD["lumped_u"], RECORD["lumped_r"] + 1),
+    ("disturbance_estimate", RECORD["hat_u"], RECORD["hat_r"] + 1),
+    ("external_disturbance", RECORD["ext_u"], RECORD["ext_r"] + 1),
+    *((key, _REF + 2 * k, _REF + 2 * k + 2) for k, key in enumerate(_PAIRS[:2])),
+)
+CONDITION_VECTOR_SLICES = (
+    ("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1),
+    *((key, _REF + 2 * k, _REF + 2 * k + 2) for k, key in enumerate(_PAIRS) if k >= 2),
+)
+
+
+def vector_slices(with_conditions: bool) -> tuple[tuple[str, int, int], ...]:
+    """The vector entries of an env with or without conditions (EnvConfig.has_conditions)."""
+    return INFO_VECTOR_SLICES + (CONDITION_VECTOR_SLICES if with_conditions else ())
+
+
+_XE, _YE, _PSIT, _FX, _FY = C["x_e"], C["y_e"], C["psi_t"], C["form_x"], C["form_y"]
+_TAU_U, _TAU_R = C["tau_u"], C["tau_r"]  # the reference input
+_COS_PSI, _SIN_PSI = KIN["cos_psi"], KIN["sin_psi"]  # at the current state
+
+
+@kernel
+def gather_info(
+    time, eta, ctrl, kin, nu, energy, record, current, effectiveness, terms, n_terms, out,
+    out_vec,
+):  # pragma: no cover - compiled  # fmt: skip
+    """out (B, N, len(INFO_SCALARS) + n_terms): the scalars, then the first n_terms columns
+    of terms (B, N, T) (n_terms = 0 at reset, when there are no rewards yet); out_vec
+    (B, N, N_INFO_VECTOR or _CURRENT): the records, then the reference input, the position
+    and, if out_vec has room for them, the conditions."""
+    k0 = len(INFO_SCALARS)
+    n_rec = record.shape[2]
+    conditions = out_vec.shape[2] > _CURRENT
+    for b in range(ctrl.shape[0]):
+        cx, cy = current[b, 0], current[b, 1]
+        for i in range(ctrl.shape[1]):
+            v = out_vec[b, i]
+            for k in range(n_rec):
+                v[k] = record[b, i, k]
+            v[_REF], v[_REF + 1] = ctrl[b, i, _TAU_U], ctrl[b, i, _TAU_R]
+            v[_POS], v[_POS + 1] = eta[b, i, 0], eta[b, i, 1]
+            if conditions:
+                v[_CURRENT], v[_CURRENT + 1] = cx, cy
+                v[_EFFECT], v[_EFFECT + 1] = effectiveness[b, i, 0], effectiveness[b, i, 1]
+            u, w, c, s = nu[b, i, 0], nu[b, i, 1], kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
+            o = out[b, i]
+            o[_TIME] = time[b]
+            o[_CROSS] = ctrl[b, i, _YE]
+            o[_ALONG] = ctrl[b, i, _XE]
+            o[_FORMATION] = math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY])
+            o[_HEADING] = ctrl[b, i, _PSIT]
+            o[_SPEED] = math.hypot(u, w)
+            o[_SOG] = math.hypot(u * c - w * s + cx, u * s + w * c + cy)
+            o[_ENERGY] = energy[b, i]
+            for k in range(n_terms):
+                o[k0 + k] = terms[b, i, k]
+
+
+class InfoGatherer:
+    """The info entries of a (B, N) batch at the current simulation state."""
+
+    def __init__(
+        self,
+        n_envs: int,
+        n_vessels: int,
+        custom_keys: tuple[str, ...] = (),
+        with_conditions: bool = True,
+    ) -> None:
+        # The custom reward terms' entries (usv_envs.terms.custom) follow INFO_KEYS.
+        self.keys = (*INFO_KEYS, *custom_keys)
+        self.vector_slices = vector_slices(with_conditions)
+        self._buf = np.zeros((n_envs, n_vessels, len(self.keys)))
+        width = N_INFO_VECTOR if with_conditions else _CURRENT
+        self._vec = np.zeros((n_envs, n_vessels, width))
+        self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
+
+    def gather(self, state, terms: np.ndarray | None) -> tuple[np.ndarray, tuple, np.ndarray]:
+        """(scalars (B, N, K), their keys, vectors (B, N, width of the vector block)).
+
+        ``scalars`` is an internal buffer (valid until the next call; copy to keep it) whose
+        columns are ``keys`` (INFO_KEYS, then the custom reward terms'). ``terms`` None (at
+        reset) gives reward entries of 0, so that infos have the same keys after a reset as
+        after a step. ``vectors`` is a
+        fresh copy of the records, the reference input, the positions and (with conditions)
+        the conditions, sliced by ``vector_slices``.
+        """
+        n_terms = len(REWARD_TERMS)
+        terms = self._no_terms if terms is None else terms
+        gather_info(
+            state.time,
+            state.eta,
+            state.ctrl,
+            state.kin,
+            state.nu,
+            state.energy,
+            state.record,
+            state.current,
+            state.effectiveness,
+            terms,
+            n_terms,
+            self._buf,
+            self._vec,
+        )
+        if terms is self._no_terms:
+            self._buf[..., len(INFO_KEYS) :] = 0.0
+        return self.results()
+
+    def set_rewards(self, terms: np.ndarray) -> None:
+        """The built-in reward entries from ``terms`` (B, N, T + 1), after a custom
+        termination changed some of them."""
+        self._buf[..., len(INFO_SCALARS) : len(INFO_KEYS)] = terms[..., : len(REWARD_TERMS)]
+
+    def set_custom(self, values: np.ndarray) -> None:
+        """The custom reward terms' entries of this step: ``values`` (B, N, n_custom)."""
+        self._buf[..., len(INFO_KEYS) :] = values
+
+    @property
+    def buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """(scalars, vectors): the buffers :func:`gather_info` fills (``out``, ``out_vec``)."""
+        return self._buf, self._vec
+
+    def results(self) -> tuple[np.ndarray, tuple, np.ndarray]:
+        """What :meth:`gather` returns, from the buffers :func:`gather_info` last filled."""
+        return self._buf, self.keys, self._vec.copy()
