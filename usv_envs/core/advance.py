@@ -77,17 +77,19 @@ _body_state = state_picker(
 
 @inlined
 def _rk4_stages(
-    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg_b, ox, oy, b, i, inputs
+    plant, model, g, sea_p, dt, y0, yt, k, waves, kin, seg_b, nseg_b, ox, oy, b, i, inputs
 ):  # pragma: no cover - compiled
     """The stage derivatives k[0..3] of classical RK4 for vessel i of env b, from y0
-    (N_DYN) under the held ``inputs`` (closed_loop.HullInputs); yt is scratch.
+    (N_DYN) under the held ``inputs`` (closed_loop.HullInputs); yt is scratch. Returns the
+    external force at the step start (stage 0) [N, N, N m].
 
-    Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the sea sample at
-    t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of te). Stage 0 is at the current state,
+    Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the wave sample
+    at t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of waves). Stage 0 is at the current state,
     whose geometry the last controller evaluation left in kin (no trigonometry); the others
     turn cos/sin(psi) by their heading increment and evaluate the offset path
     (ox, oy [m]) at their theta.
     """
+    start_force = (0.0, 0.0, 0.0)
     for stage in range(4):
         if stage == 0:
             for j in range(N_DYN):
@@ -108,16 +110,21 @@ def _rk4_stages(
             )
             geo = StageGeometry(cp, sp, x_d, y_d, cd, sd, sf)
         row = (stage + 1) // 2
-        forces = (te[row, 0], te[row, 1], te[row, 2])
-        derivative(plant, model, g, yt, geo, inputs, forces, k, stage)
+        force = derivative(
+            plant, model, g, sea_p, yt, geo, inputs, (waves[row, 0], waves[row, 1],
+            waves[row, 2]), k, stage,
+        )  # fmt: skip
+        if stage == 0:
+            start_force = force
+    return start_force
 
 
 @inlined
-def _record_step(model, g, record, b, i, y0, k, te, inputs):  # pragma: no cover - compiled
+def _record_step(model, g, record, b, i, y0, k, force, inputs):  # pragma: no cover - compiled
     """The records of vessel i of env b for a physics step from y0 with stage derivatives k:
     the applied and the commanded input, the lumped disturbance the nominal model sees (for
-    the commanded input, as the observer does), the observer's estimate of it and the sea
-    forces at the step start (sim_state.RECORD_FIELDS)."""
+    the commanded input, as the observer does), the observer's estimate of it and the
+    external force at the step start (core.state.RECORD_FIELDS)."""
     tau = inputs.commanded
     record[b, i, _TAU_U], record[b, i, _TAU_R] = inputs.applied
     record[b, i, _CMD_U], record[b, i, _CMD_R] = tau
@@ -127,7 +134,7 @@ def _record_step(model, g, record, b, i, y0, k, te, inputs):  # pragma: no cover
     record[b, i, _LUMPED], record[b, i, _LUMPED + 1], record[b, i, _LUMPED + 2] = l0, l1, l2
     record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = e0, e1, e2
     for j in range(3):
-        record[b, i, _EXT + j] = te[0, j]
+        record[b, i, _EXT + j] = force[j]
 
 
 @kernel
@@ -147,7 +154,7 @@ def _advance_range(
     state = state_views(buf, n_envs, n_vessels, max_segments)
     (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
      seg, offsets, st_current, st_effect) = _body_state(state)  # fmt: skip
-    work_y, work_k, work_te = work_views(work, n_envs)
+    work_y, work_k, work_waves = work_views(work, n_envs)
     n = st_eta.shape[1]
     # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
     views = (st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin)
@@ -158,11 +165,11 @@ def _advance_range(
         y0 = work_y[b, 0]  # RK4 start state (N_DYN)
         yt = work_y[b, 1]  # stage state
         k = work_k[b]  # (4, N_DYN) stage derivatives
-        te = work_te[b]  # (3, 3) sea forces at t, t + dt/2, t + dt [N, N, N m]
+        waves = work_waves[b]  # (3, 3) wave-filter outputs at t, t + dt/2, t + dt
         current = (st_current[b, 0], st_current[b, 1])  # [m/s], earth frame
         for r in range(3):
             for j in range(3):
-                te[r, j] = 0.0
+                waves[r, j] = 0.0
         if use_reference:
             # The residual of this call is known: re-evaluate with it (u_dot prediction).
             # use_reference is True here, but a run-time value: with literal flags the
@@ -183,17 +190,18 @@ def _advance_range(
                 tau = (tau_u, tau_r)  # commanded
                 applied = (st_effect[b, i, 0] * tau_u, st_effect[b, i, 1] * tau_r)  # to the hull
                 inputs = HullInputs(tau, applied, current)
-                # Sea at t, t + dt/2, t + dt.
-                sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, te)
+                # The waves at t, t + dt/2, t + dt.
+                sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, waves)
                 y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
                 y0[_U], y0[_V], y0[_R] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[_MU0], y0[_MU1], y0[_MU2] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[_THETA] = st_theta[b, i]
-                _rk4_stages(
-                    plant, model, g, dt, y0, yt, k, te, kin, seg_b, nseg[b], ox, oy, b, i, inputs
-                )
+                force = _rk4_stages(
+                    plant, model, g, sea_p, dt, y0, yt, k, waves, kin, seg_b, nseg[b], ox, oy,
+                    b, i, inputs,
+                )  # fmt: skip
                 if last:  # records of the call's last physics step, at its start
-                    _record_step(model, g, record, b, i, y0, k, te, inputs)
+                    _record_step(model, g, record, b, i, y0, k, force, inputs)
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[_X], y0[_Y], y0[_PSI]

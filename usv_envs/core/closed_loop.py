@@ -1,6 +1,7 @@
 """The per-env laws of the closed-loop physics kernel (:mod:`usv_envs.core.advance`): the
-controller evaluated over a formation, formation errors, the RK4 stage derivative and the sea
-forces of a physics step. Each works on env b of the batched state arrays.
+controller evaluated over a formation, formation errors, the RK4 stage derivative with the
+external force as a sum of named force laws, and the sea samples of a physics step. Each
+works on env b of the batched state arrays.
 
 Vessel 0 is the formation leader: formation errors are measured against its virtual structure
 point P_d(theta_0) + L_i, and the coordination gain k_s
@@ -20,7 +21,7 @@ from usv_envs.model.guidance import path_parameter_rate_body
 from usv_envs.model.observer import observer_rate
 from usv_envs.model.params import ControllerParams
 from usv_envs.model.paths import base_point, offset_path_frame, offset_point
-from usv_envs.model.sea import sea_advance
+from usv_envs.model.sea import sea_advance, wave_force
 
 FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
 _SEA_NOISE = NOISE_AT["sea"]
@@ -161,10 +162,21 @@ class HullInputs(NamedTuple):
 
 
 @inlined
-def derivative(plant, model, g, y, geo, inputs, te, k, stage):  # pragma: no cover - compiled
-    """Time derivative of the integrated vessel states y (sim_state.DYN_FIELDS) into
+def external_force(sea_p, y, geo, waves):  # pragma: no cover - compiled
+    """The external force on the hull at an RK4 stage [N, N, N m]: the sum of the force laws
+    of docs/model.md#external-forces, each a law of the stage's state ``y`` (DYN_FIELDS),
+    its :class:`StageGeometry` ``geo`` and its own record. Today one law: the waves, from
+    the wave filters' outputs ``waves`` at the stage's time. A new force is its law (in
+    usv_envs.model) and one term of this sum."""
+    return wave_force(sea_p, waves[0], waves[1], waves[2])
+
+
+@inlined
+def derivative(plant, model, g, sea_p, y, geo, inputs, waves, k, stage):  # pragma: no cover
+    """Time derivative of the integrated vessel states y (core.state.DYN_FIELDS) into
     k[stage], at the stage's :class:`StageGeometry` ``geo``, under the :class:`HullInputs`
-    ``inputs`` and the external forces ``te`` = (u, v, r) [N, N, N m].
+    ``inputs`` and the wave filters' outputs ``waves`` (u, v, r) at the stage's time. Returns
+    the stage's external force (:func:`external_force`) [N, N, N m].
 
     The observer integrates the commanded input, the hull feels the applied one. u, v are
     velocities through the water: the hull's damping and Coriolis forces act on them, and
@@ -176,6 +188,7 @@ def derivative(plant, model, g, y, geo, inputs, te, k, stage):  # pragma: no cov
     cp, sp, cd, sd = geo.cos_psi, geo.sin_psi, geo.cos_chi_d, geo.sin_chi_d
     tau, applied, current = inputs.commanded, inputs.applied, inputs.current
     u, v, r = y[_U], y[_V], y[_R]
+    te = external_force(sea_p, y, geo, waves)
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
     m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
     x_e = cd * (y[_X] - geo.x_d) + sd * (y[_Y] - geo.y_d)  # eq. (4)
@@ -191,21 +204,22 @@ def derivative(plant, model, g, y, geo, inputs, te, k, stage):  # pragma: no cov
     k[stage, _THETA] = path_parameter_rate_body(
         u, v, cp * cd + sp * sd, sp * cd - cp * sd, x_e, g.k_x, geo.speed_factor
     )
+    return te
 
 
 @inlined
-def sea_samples(sea_p, sea, noise, b, i, row, te):  # pragma: no cover - compiled
-    """Disturbance forces at t, t + dt/2, t + dt into the rows of te; advance the wave
-    filters sea[b, i] by dt with the unit normals of noise row ``row`` of env b (its ``sea``
-    block, sim_state.NOISE_BLOCKS)."""
+def sea_samples(sea_p, sea, noise, b, i, row, waves):  # pragma: no cover - compiled
+    """The wave filters' outputs x2 (u, v, r) at t, t + dt/2, t + dt into the rows of
+    ``waves``; advance the filters sea[b, i] by dt with the unit normals of noise row ``row``
+    of env b (its ``sea`` block, core.state.NOISE_BLOCKS). Nothing when the sea is off."""
     if not sea_p.enabled:
         return
     for j in range(3):
-        te[0, j] = sea_p.force_gain[j] * sea[b, i, j, 1] + sea_p.force_bias[j]
+        waves[0, j] = sea[b, i, j, 1]
     for half in range(2):
         for j in range(3):
             k = _SEA_NOISE + (half * 3 + j) * 2  # the sea block's (half, j, 0) entry
             e0 = noise[b, row, i, k]
             e1 = noise[b, row, i, k + 1]
             sea_advance(sea, b, i, j, sea_p.phi, sea_p.chol, sea_p.sqrt_q[j], e0, e1)
-            te[half + 1, j] = sea_p.force_gain[j] * sea[b, i, j, 1] + sea_p.force_bias[j]
+            waves[half + 1, j] = sea[b, i, j, 1]

@@ -170,6 +170,17 @@ def sea_advance(x, b, i, j, phi, chol, sqrt_q, e0, e1):  # pragma: no cover - co
     x[b, i, j, 1] = phi[1, 0] * a + phi[1, 1] * c + sqrt_q * (chol[1, 0] * e0 + chol[1, 1] * e1)
 
 
+@inlined
+def wave_force(sea_p, w_u: float, w_v: float, w_r: float) -> tuple[float, float, float]:
+    """The wave force on the hull [N, N, N m] from the wave filters' outputs x2 of the three
+    axes (docs/model.md#sea-disturbance): scale * m_jj * (g_j K_w x2_j + b_j), through the
+    kernel's sea record ``sea_p`` (core.state.SEA_BLOCKS); zero when the sea is off."""
+    if not sea_p.enabled:
+        return 0.0, 0.0, 0.0
+    gain, bias = sea_p.force_gain, sea_p.force_bias
+    return gain[0] * w_u + bias[0], gain[1] * w_v + bias[1], gain[2] * w_r + bias[2]
+
+
 @jit(**COUNTED)
 def fill_standard_normal(rng, out):  # pragma: no cover - compiled
     """Fill the C-contiguous float64 array ``out`` with ``rng.standard_normal(out.shape)``.
