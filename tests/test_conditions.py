@@ -322,3 +322,25 @@ def test_bad_scenario_starts_and_paths_are_refused_and_change_nothing(bad, messa
         venv.reset()
     np.testing.assert_array_equal(venv.sim.state.buf, before)
     assert [rng.bit_generator.state for rng in venv._rngs] == generators
+
+
+def test_condition_arguments_are_declared_once():
+    """Each row of CONDITION_ARGUMENTS is an EnvConfig argument with its default and meaning,
+    and an env has conditions in its infos exactly when the arguments set one away from its
+    default (a direction without a speed, or a fault of effectiveness 1, sets none)."""
+    import dataclasses
+
+    from usv_envs.envs.config import EnvConfig
+    from usv_envs.model.conditions import CONDITION_ARGUMENTS
+
+    fields = {f.name: f for f in dataclasses.fields(EnvConfig)}
+    for arg in CONDITION_ARGUMENTS:
+        assert fields[arg.name].default == arg.default
+        assert fields[arg.name].metadata["doc"] == arg.doc
+
+    def has(**kw):
+        return EnvConfig.from_kwargs(kw, fixed={}).has_conditions
+
+    assert not has() and not has(current_direction=45.0)
+    assert not has(actuator_faults={"usv_1": {"thrust_effectiveness": 1.0}})
+    assert has(current_speed=0.5) and has(actuator_faults={"usv_1": {"torque_effectiveness": 0.0}})

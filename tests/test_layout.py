@@ -78,3 +78,34 @@ def test_packed_parameters_read_back_as_the_records():
     assert s.enabled is True
     for name in ("phi", "chol", "sqrt_q", "force_gain", "force_bias"):
         np.testing.assert_array_equal(getattr(s, name), getattr(sea, name))
+
+
+def test_vessel_entries_read_per_env_and_per_vessel_blocks_by_name():
+    """vessel_entries gives vessel i of env b its env's entries of an (n_envs, k) block and
+    its own of an (n_envs, n_vessels, k) block: as a record by block name, or flat; the same
+    compiled as in Python. Other shapes are refused when the reader is generated."""
+    from typing import NamedTuple
+
+    from usv_envs.core.layout import vessel_entries
+
+    blocks = (Block("wind", ("n_envs", 2)), Block("gain", ("n_envs", "n_vessels", 3)))
+
+    class Record(NamedTuple):
+        wind: tuple
+        gain: tuple
+
+    read = vessel_entries("read_example", blocks, Record)
+    flat = vessel_entries("flat_example", blocks)
+    wind = np.arange(4.0).reshape(2, 2)
+    gain = np.arange(18.0).reshape(2, 3, 3) + 100.0
+
+    @njit
+    def compiled(views, b, i):
+        return read(views, b, i).gain[2], flat(views, b, i)
+
+    record = read((wind, gain), 1, 2)
+    assert record.wind == (2.0, 3.0) and record.gain == (115.0, 116.0, 117.0)
+    assert flat((wind, gain), 1, 2) == (2.0, 3.0, 115.0, 116.0, 117.0)
+    assert compiled((wind, gain), 1, 2) == (117.0, (2.0, 3.0, 115.0, 116.0, 117.0))
+    with pytest.raises(ValueError, match="is not"):
+        vessel_entries("bad", (Block("grid", ("n_envs", 4, 4)),))

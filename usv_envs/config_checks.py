@@ -6,17 +6,14 @@ from __future__ import annotations
 
 import math
 import reprlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from usv_envs.model.conditions import BY_NAME, EFFECTIVENESS_KEYS
 from usv_envs.model.path_library import PATHS, make_path
 from usv_envs.model.paths import Path
 from usv_envs.terms.tables import WEIGHT_KEYS
-
-_FAULT_EXAMPLE = {"thrust_effectiveness": 0.5}
 
 
 class ConfigError(ValueError, TypeError):
@@ -81,6 +78,10 @@ class Checker:
 
     def value(self, name: str) -> Any:
         return getattr(self.config, name)
+
+    # For checks declared outside this module (model/conditions.py::CONDITION_ARGUMENTS).
+    short_repr = staticmethod(short_repr)
+    plain = staticmethod(plain)
 
     def choice(self, name: str, options: Sequence[str]) -> None:
         if not isinstance(self.value(name), str) or self.value(name) not in options:
@@ -179,32 +180,6 @@ class Checker:
             self.fail(name, f"needs {n_vessels} offsets (one per vessel)")
         if not np.all(np.isfinite(offsets)) or np.abs(offsets).max() > 1e5:
             self.fail(name, "offsets must be finite and within 100 km")
-
-    def actuator_faults(self, n_vessels: int) -> None:
-        """None, or a mapping of agent names (``usv_0`` ...) to mappings of the effectiveness
-        keys to numbers in [0, 1]."""
-        name, value = "actuator_faults", self.value("actuator_faults")
-        if value is None:
-            return
-        if not isinstance(value, Mapping):
-            self.fail(name, "must be a mapping of agent names to fault specs")
-        agents = [f"usv_{i}" for i in range(n_vessels)]
-        for agent, spec in value.items():
-            if agent not in agents:
-                self.fail(name, f"{short_repr(agent)} is not an agent; agents: {agents}")
-            if not isinstance(spec, Mapping):
-                self.fail(name, f"the spec of {agent} must be a mapping, e.g. {_FAULT_EXAMPLE}")
-            for key, number in spec.items():
-                if key not in EFFECTIVENESS_KEYS:
-                    self.fail(
-                        name, f"{agent}: unknown key {short_repr(key)}; keys: {EFFECTIVENESS_KEYS}"
-                    )
-                number = plain(number)
-                if isinstance(number, bool) or not isinstance(number, int | float):
-                    self.fail(name, f"{agent}: {key} must be a number")
-                low, high = BY_NAME["effectiveness"].low, BY_NAME["effectiveness"].high
-                if not low <= number <= high:
-                    self.fail(name, f"{agent}: {key} must be in [{low:g}, {high:g}]")
 
     def path(self, name: str) -> None:
         value = self.value(name)

@@ -46,12 +46,15 @@ from usv_envs.core.state import (
     N_DYN,
     RECORD,
     SimState,
+    condition_views,
+    conditions_at,
     state_picker,
     state_views,
     unpack_params,
     work_views,
 )
 from usv_envs.jit.boundary import COUNTED, inlined, jit, kernel
+from usv_envs.model.actuators import applied_input
 from usv_envs.model.control import C, filter_start_field
 from usv_envs.model.observer import lumped_disturbance, observer_estimate
 from usv_envs.model.params import ControllerParams, VesselParams
@@ -71,7 +74,7 @@ _REF_U, _REF_R, _FILT_DOT0, _FILT_DOT1 = C["tau_u"], C["tau_r"], C["filt_dot0"],
 # The state arrays the body reads, by name (sim_state.STATE_BLOCKS).
 _body_state = state_picker(
     "eta", "nu", "mu", "theta", "filt", "sea", "time", "energy", "ctrl", "kin", "record",
-    "segments", "offsets", "current", "effectiveness",
+    "segments", "offsets",
 )  # fmt: skip
 
 
@@ -153,7 +156,8 @@ def _advance_range(
     n_envs = nseg.shape[0]
     state = state_views(buf, n_envs, n_vessels, max_segments)
     (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
-     seg, offsets, st_current, st_effect) = _body_state(state)  # fmt: skip
+     seg, offsets) = _body_state(state)  # fmt: skip
+    conditions = condition_views(state)
     work_y, work_k, work_waves = work_views(work, n_envs)
     n = st_eta.shape[1]
     # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
@@ -166,7 +170,6 @@ def _advance_range(
         yt = work_y[b, 1]  # stage state
         k = work_k[b]  # (4, N_DYN) stage derivatives
         waves = work_waves[b]  # (3, 3) wave-filter outputs at t, t + dt/2, t + dt
-        current = (st_current[b, 0], st_current[b, 1])  # [m/s], earth frame
         for r in range(3):
             for j in range(3):
                 waves[r, j] = 0.0
@@ -187,9 +190,8 @@ def _advance_range(
                 tau_u = min(max(tau_u, -g.max_thrust), g.max_thrust)
                 tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
                 st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
-                tau = (tau_u, tau_r)  # commanded
-                applied = (st_effect[b, i, 0] * tau_u, st_effect[b, i, 1] * tau_r)  # to the hull
-                inputs = HullInputs(tau, applied, current)
+                cond = conditions_at(conditions, b, i)
+                inputs = HullInputs((tau_u, tau_r), applied_input(cond, tau_u, tau_r), cond)
                 # The waves at t, t + dt/2, t + dt.
                 sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, waves)
                 y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]

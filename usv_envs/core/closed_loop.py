@@ -158,7 +158,7 @@ class HullInputs(NamedTuple):
 
     commanded: tuple[float, float]  # (tau_u, tau_r) the controller or agent asked for [N, N m]
     applied: tuple[float, float]  # what the actuators deliver to the hull [N, N m]
-    current: tuple[float, float]  # the ocean current (x, y), earth frame [m/s]
+    conditions: tuple  # the vessel's conditions (core.state.Conditions), read by name
 
 
 @inlined
@@ -186,7 +186,7 @@ def derivative(plant, model, g, sea_p, y, geo, inputs, waves, k, stage):  # prag
     need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
     """
     cp, sp, cd, sd = geo.cos_psi, geo.sin_psi, geo.cos_chi_d, geo.sin_chi_d
-    tau, applied, current = inputs.commanded, inputs.applied, inputs.current
+    tau, applied, current = inputs.commanded, inputs.applied, inputs.conditions.current
     u, v, r = y[_U], y[_V], y[_R]
     te = external_force(sea_p, y, geo, waves)
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])

@@ -200,6 +200,30 @@ def pack_record(record: NamedTuple, blocks: Sequence[Block]) -> np.ndarray:
     return np.concatenate(parts)
 
 
+def vessel_entries(name: str, blocks: Sequence[Block], record: type | None = None) -> Callable:
+    """``name(views, b, i)``: the entries of vessel i of env b in each of ``blocks``, from
+    their views (in order): a block shaped ``("n_envs", k)`` gives env b's k entries,
+    ``("n_envs", "n_vessels", k)`` vessel i's. As a ``record`` with one tuple per block, or
+    without one as one flat tuple (jitable, inlined)."""
+    parts = []
+    for n, block in enumerate(blocks):
+        *axes, width = block.shape
+        if axes not in (["n_envs"], ["n_envs", "n_vessels"]) or not isinstance(width, int):
+            raise ValueError(
+                f"{block.name}: shape {block.shape} is not (n_envs, k) or (n_envs, n_vessels, k)"
+            )
+        index = "b, i" if len(axes) == 2 else "b"
+        parts.append([f"views[{n}][{index}, {k}]" for k in range(width)])
+    if record is None:
+        body = "(" + "".join(f"{e}, " for part in parts for e in part) + ")"
+        namespace: dict[str, Any] = {}
+    else:
+        body = "Record(" + ", ".join("(" + "".join(f"{e}, " for e in p) + ")" for p in parts) + ")"
+        namespace = {"Record": record}
+    source = f"def {name}(views, b, i):\n    return {body}\n"
+    return inline_jitable(generated_function(name, source, namespace))
+
+
 def column_index(names: Sequence[str]) -> dict[str, int]:
     """Column of each named entry of a per-vessel row (the kernels read them as constants)."""
     return {name: k for k, name in enumerate(names)}

@@ -24,6 +24,7 @@ from usv_envs.core.layout import (
     record_size,
     records_reader,
     size_function,
+    vessel_entries,
     views_function,
 )
 from usv_envs.model.conditions import CONDITIONS
@@ -164,6 +165,16 @@ STATE_BLOCKS = (
     ),
 )  # fmt: skip
 STATE_FIELDS = tuple(b.name for b in STATE_BLOCKS)
+# One vessel's conditions as the kernel's laws read them, by name: a record of one tuple per
+# condition (its entries for that vessel, or for its env), read from the conditions' views
+# (condition_views) by a generated reader; condition_values gives the same entries flat.
+CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
+_CONDITION_BLOCKS = tuple(b for b in STATE_BLOCKS if b.name in CONDITION_NAMES)
+Conditions = NamedTuple("Conditions", [(name, tuple) for name in CONDITION_NAMES])
+Conditions.__doc__ = "One vessel's conditions (model/conditions.py::CONDITIONS), by name."
+conditions_at = vessel_entries("conditions_at", _CONDITION_BLOCKS, Conditions)
+condition_values = vessel_entries("condition_values", _CONDITION_BLOCKS)
+N_CONDITION_VALUES = sum(b.shape[-1] for b in _CONDITION_BLOCKS)
 state_views = views_function(
     "state_views",
     STATE_BLOCKS,
@@ -177,6 +188,9 @@ state_size = size_function(STATE_BLOCKS, _DIMS)
 def state_picker(*names: str):
     """A jitable ``f(views)`` returning the named :func:`state_views` entries, in order."""
     return picker(STATE_BLOCKS, names)
+
+
+condition_views = state_picker(*CONDITION_NAMES)  # the conditions' views, for conditions_at
 
 
 _SimStateFields = NamedTuple(

@@ -12,7 +12,7 @@ import numpy as np
 
 from usv_envs.config_checks import Checker, ConfigError, plain, short_repr
 from usv_envs.envs.setup import scenario_of
-from usv_envs.model.conditions import MAX_CURRENT_SPEED
+from usv_envs.model.conditions import CONDITION_ARGUMENTS, argument_conditions, at_defaults
 from usv_envs.model.params import (
     DAMPING_FACTOR,
     MASS_FACTOR,
@@ -62,10 +62,14 @@ class EnvConfig:
     offset_frame: str | None = _arg(None, "`earth` or `path`; None: earth (paper), path (random)")
     sea_state: str = _arg("paper", "`calm`, `paper`, `paper_literal` or `paper_literal_rad`")
     sea_scale: float = _arg(1.0, "amplitude factor on the whole sea disturbance")
-    current_speed: float = _arg(0.0, "ocean current speed over ground [m/s], at most 5")
-    current_direction: float = _arg(
-        0.0, "direction the current flows toward [deg], measured like the heading psi"
-    )
+    # The arguments that set conditions (current_speed, current_direction, actuator_faults):
+    # one per row of model/conditions.py::CONDITION_ARGUMENTS.
+    for _row in CONDITION_ARGUMENTS:
+        __annotations__[_row.name] = (
+            type(_row.default).__name__ if _row.default is not None else "Any"
+        )
+        vars()[_row.name] = _arg(_row.default, _row.doc)
+    del _row
     model_error: str = _arg(
         "controller", "which side carries the model error: `controller`, `plant`, `none`"
     )
@@ -80,11 +84,6 @@ class EnvConfig:
     )
     max_thrust: float = _arg(MAX_THRUST, "actuator limit abs(tau_u) [N]")
     max_torque: float = _arg(MAX_TORQUE, "actuator limit abs(tau_r) [N m]")
-    actuator_faults: Any = _arg(
-        None,
-        "per-vessel actuator effectiveness in [0, 1], applied / commanded: "
-        '`{"usv_1": {"thrust_effectiveness": 0.5, "torque_effectiveness": 1.0}}`',
-    )
     dt: float = _arg(0.05, "physics step [s]")
     decimation: int | None = _arg(None, "physics steps per env step; None: 5 (residual), 2 (full)")
     max_cycles: int | None = _arg(None, "env steps per episode; None: episode_time / agent period")
@@ -171,7 +170,7 @@ class EnvConfig:
         fault argument, or a scenario with a ``conditions`` method of its own. The infos of
         such an env report the conditions and the commanded input."""
         overridden = type(self.scenario_object).conditions is not Scenario.conditions
-        return overridden or self.current_speed != 0.0 or bool(self.actuator_faults)
+        return overridden or not at_defaults(argument_conditions(self))
 
     @property
     def cycles(self) -> int:
@@ -243,11 +242,12 @@ class EnvConfig:
         check.residual_scale()
         check.number("corridor", 0.0, strict=True, optional=True)
         check.number("episode_time", 0.0, strict=True, optional=True)
-        check.number("current_speed", 0.0)
-        check.at_most("current_speed", MAX_CURRENT_SPEED, "m/s")
-        check.number("current_direction", -1e4)
-        check.at_most("current_direction", 1e4, "degrees")
-        check.actuator_faults(self.n_vessels)
+        for arg in CONDITION_ARGUMENTS:
+            if arg.check is not None:
+                arg.check(check, arg.name, self.n_vessels)
+            else:
+                check.number(arg.name, arg.low)
+                check.at_most(arg.name, arg.high, arg.unit)
         check.integer("decimation", 1, optional=True)
         check.integer("num_threads", 1)
         import numba

@@ -30,7 +30,7 @@ import numpy as np
 from usv_envs.core.advance import _advance_range
 from usv_envs.core.layout import Block, chunk_bounds, size_function, views_function
 from usv_envs.core.sim import FormationSim
-from usv_envs.core.state import state_picker, state_views
+from usv_envs.core.state import condition_views, state_picker, state_views
 from usv_envs.jit.boundary import inline_jitable, kernel
 from usv_envs.terms.features import REWARD_TERMS, Features
 from usv_envs.terms.info import InfoGatherer, gather_info
@@ -163,7 +163,7 @@ action_buffer_size = size_function(ACTION_BLOCKS, ("n_envs", "n_vessels"))
 
 _feature_state = state_picker(
     "eta", "nu", "mu", "theta", "time", "energy", "ctrl", "kin", "record", "segments",
-    "offsets", "current", "effectiveness",
+    "offsets",
 )  # fmt: skip
 
 # env_step's status codes. Both refusals come before any write: the call changed nothing.
@@ -245,15 +245,14 @@ def env_step(
         hi,
     )
     st = state_views(buf, n_envs, n_vessels, max_segments)
-    (eta, nu, mu, theta, time, energy, ctrl, kin, record, seg, offsets, current,
-     effect) = _feature_state(st)  # fmt: skip
+    (eta, nu, mu, theta, time, energy, ctrl, kin, record, seg, offsets) = _feature_state(st)
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
     state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets)
     outputs = (obs, terms, reason, vessel)
     compute_features(state, (last_action, energy_rate, change), features, outputs, lo, hi)
     if info_terms >= 0:
         gather_info(
-            time, eta, ctrl, kin, nu, energy, record, current, effect, terms, info_terms,
+            time, eta, ctrl, kin, nu, energy, record, condition_views(st), terms, info_terms,
             info_out, info_vec,
         )  # fmt: skip
     return STEP_DONE

@@ -2,17 +2,23 @@
 (docs/model.md#conditions).
 
 A condition is a declared block of the simulation state with a declared default, written at
-reset and read by name in the physics kernel. Each row below gives its name, its shape per
-env (``"n_vessels"`` for one value per vessel), its default, its bounds and its meaning; the
-state layout (:data:`usv_envs.core.state.STATE_BLOCKS`), the defaults a new state starts
-from, the checks of what a :class:`~usv_envs.Scenario` hands the env and the docs table all
-derive from the rows.
+reset and read by name in the physics kernel. Each row of :data:`CONDITIONS` gives its name,
+its shape per env (``"n_vessels"`` for one value per vessel), its default, its bounds, its
+meaning and the info entry that reports it. From the rows derive the state layout
+(:data:`usv_envs.core.state.STATE_BLOCKS`), the defaults a new state starts from, the record
+of one vessel's conditions that the kernel's laws read by name
+(:data:`usv_envs.core.state.Conditions`), the checks of what a :class:`~usv_envs.Scenario`
+hands the env, the info entries and the docs table.
+
+The rows of :data:`CONDITION_ARGUMENTS` are the constructor arguments that set conditions
+for every episode (``EnvConfig`` declares one argument per row), and
+:func:`argument_conditions` maps their values to conditions.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -29,6 +35,7 @@ class Condition(NamedTuple):
     low: float  # bounds of each entry, or of the vector's length if it is ``norm``
     high: float
     doc: str
+    info: str  # the info entry that reports it (in the infos of an env with conditions)
     norm: str = ""  # what the bounds hold if not each entry: the vector's length ("speed")
 
 
@@ -40,6 +47,7 @@ CONDITIONS = (
         0.0,
         MAX_CURRENT_SPEED,
         "ocean current velocity over ground, earth frame (x east, y north) [m/s]",
+        info="current",
         norm="speed",
     ),
     Condition(
@@ -49,6 +57,7 @@ CONDITIONS = (
         0.0,
         1.0,
         "actuator effectiveness per vessel: applied / commanded (thrust, torque) [-]",
+        info="actuator_effectiveness",
     ),
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
@@ -143,14 +152,89 @@ def effectiveness_of(
     return effectiveness
 
 
-def argument_conditions(
-    n_vessels: int,
-    current_speed: float,
-    current_direction: float,
-    actuator_faults: Mapping[str, Mapping[str, float]] | None,
-) -> dict[str, np.ndarray]:
-    """The conditions the constructor arguments set for every episode."""
+class ConditionArgument(NamedTuple):
+    """A constructor argument that sets conditions for every episode.
+
+    A number is checked against ``low`` and ``high`` [``unit``]; anything else by ``check``,
+    called as ``check(checker, name, n_vessels)`` with the config's checker (its ``value``,
+    ``number``, ``at_most`` and ``fail`` methods, usv_envs.config_checks.Checker)."""
+
+    name: str
+    default: Any
+    doc: str
+    low: float = -math.inf
+    high: float = math.inf
+    unit: str = ""
+    check: Callable[[Any, str, int], None] | None = None
+
+
+_FAULT_EXAMPLE = '{"thrust_effectiveness": 0.5}'
+
+
+def _check_faults(check: Any, name: str, n_vessels: int) -> None:
+    """None, or a mapping of agent names (``usv_0`` ...) to mappings of the effectiveness
+    keys to numbers in the effectiveness row's bounds."""
+    value = check.value(name)
+    if value is None:
+        return
+    if not isinstance(value, Mapping):
+        check.fail(name, "must be a mapping of agent names to fault specs")
+    agents = [f"usv_{i}" for i in range(n_vessels)]
+    low, high = BY_NAME["effectiveness"].low, BY_NAME["effectiveness"].high
+    for agent, spec in value.items():
+        if agent not in agents:
+            check.fail(name, f"{check.short_repr(agent)} is not an agent; agents: {agents}")
+        if not isinstance(spec, Mapping):
+            check.fail(name, f"the spec of {agent} must be a mapping, e.g. {_FAULT_EXAMPLE}")
+        for key, number in spec.items():
+            if key not in EFFECTIVENESS_KEYS:
+                check.fail(
+                    name,
+                    f"{agent}: unknown key {check.short_repr(key)}; keys: {EFFECTIVENESS_KEYS}",
+                )
+            number = check.plain(number)
+            if isinstance(number, bool) or not isinstance(number, int | float):
+                check.fail(name, f"{agent}: {key} must be a number")
+            if not low <= number <= high:
+                check.fail(name, f"{agent}: {key} must be in [{low:g}, {high:g}]")
+
+
+CONDITION_ARGUMENTS = (
+    ConditionArgument(
+        "current_speed",
+        0.0,
+        f"ocean current speed over ground [m/s], at most {MAX_CURRENT_SPEED:g}",
+        0.0,
+        MAX_CURRENT_SPEED,
+        "m/s",
+    ),
+    ConditionArgument(
+        "current_direction",
+        0.0,
+        "direction the current flows toward [deg], measured like the heading psi",
+        -1e4,
+        1e4,
+        "degrees",
+    ),
+    ConditionArgument(
+        "actuator_faults",
+        None,
+        "per-vessel actuator effectiveness in [0, 1], applied / commanded: "
+        '`{"usv_1": {"thrust_effectiveness": 0.5, "torque_effectiveness": 1.0}}`',
+        check=_check_faults,
+    ),
+)
+
+
+def argument_conditions(cfg: Any) -> dict[str, np.ndarray]:
+    """The conditions that the arguments of :data:`CONDITION_ARGUMENTS` (attributes of
+    ``cfg``, an EnvConfig) set for every episode."""
     return {
-        "current": current_velocity(current_speed, current_direction),
-        "effectiveness": effectiveness_of(actuator_faults, n_vessels),
+        "current": current_velocity(cfg.current_speed, cfg.current_direction),
+        "effectiveness": effectiveness_of(cfg.actuator_faults, cfg.n_vessels),
     }
+
+
+def at_defaults(conditions: Mapping[str, np.ndarray]) -> bool:
+    """Whether every condition of ``conditions`` (one env's) is at its declared default."""
+    return all(np.all(np.asarray(v) == BY_NAME[k].default) for k, v in conditions.items())

@@ -96,11 +96,10 @@ class Scenario:
         """The conditions of the next episode of sub-env ``env_index`` (0 in a single env),
         drawn from ``rng``, that sub-env's generator: a mapping of condition names
         (``usv_envs.CONDITIONS``) to values, for one env; a condition left out takes its
-        declared default. Default: the constructor's ``current_speed``,
-        ``current_direction`` and ``actuator_faults``, the same in every episode."""
-        return argument_conditions(
-            cfg.n_vessels, cfg.current_speed, cfg.current_direction, cfg.actuator_faults
-        )
+        declared default. Default: what the constructor's arguments of
+        ``usv_envs.model.conditions.CONDITION_ARGUMENTS`` (``current_speed``,
+        ``current_direction``, ``actuator_faults``) set, the same in every episode."""
+        return argument_conditions(cfg)
 
     def observation_terms(self, cfg: EnvConfig) -> Sequence[ObservationTerm]:
         """The scenario's own observation entries, after those of the ``observation_terms``

@@ -12,8 +12,17 @@ import math
 import numpy as np
 
 from usv_envs.core.layout import column_index
-from usv_envs.core.state import KIN, N_RECORD, RECORD
+from usv_envs.core.state import (
+    CONDITION_NAMES,
+    KIN,
+    N_CONDITION_VALUES,
+    N_RECORD,
+    RECORD,
+    condition_values,
+    conditions_at,
+)
 from usv_envs.jit.boundary import kernel
+from usv_envs.model.conditions import CONDITIONS
 from usv_envs.model.control import C
 from usv_envs.terms.tables import REWARD_TERMS
 
@@ -43,28 +52,38 @@ _HEADING, _SPEED, _SOG, _ENERGY = (
 )
 # Every scalar key of a step's info, in the column order of the gathered array.
 INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
-# InfoGatherer's vector block per vessel: the simulator's record (RECORD_FIELDS), then these
-# pairs, in this order; the last two (the conditions) only in the block of an env that has
-# conditions (EnvConfig.has_conditions).
-_PAIRS = ("tau_reference", "position", "current", "actuator_effectiveness")
-_REF, _POS, _CURRENT, _EFFECT = (N_RECORD + 2 * k for k in range(len(_PAIRS)))
-N_INFO_VECTOR = N_RECORD + 2 * len(_PAIRS)
+# InfoGatherer's vector block per vessel: the simulator's record (RECORD_FIELDS), the
+# reference input and the position, then, only in the block of an env that has conditions
+# (EnvConfig.has_conditions), each condition's entries for the vessel (condition_values).
+_REF, _POS = N_RECORD, N_RECORD + 2
+_CONDITIONS = N_RECORD + 4
+N_INFO_VECTOR = _CONDITIONS + N_CONDITION_VALUES
 # Vector entries: (key, first, last + 1) columns of the vector block: the input applied to
 # the hull [N, N m], the lumped disturbance the observer targets, the observer's estimate and
-# the sea forces [N, N, N m], the reference controller's input [N, N m], the position [m,
-# earth frame]; with conditions, the input commanded [N, N m] and the active conditions: the
-# current [m/s, earth frame] and the actuators' effectiveness (thrust, torque) [-].
+# the external forces [N, N, N m], the reference controller's input [N, N m], the position
+# [m, earth frame]; with conditions, the input commanded [N, N m] and each condition under
+# its row's info key (model/conditions.py::CONDITIONS: the current [m/s, earth frame], the
+# actuators' effectiveness (thrust, torque) [-]).
 INFO_VECTOR_SLICES = (
     ("tau", RECORD["tau_u"], RECORD["tau_r"] + 1),
     ("disturbance", RECORD["lumped_u"], RECORD["lumped_r"] + 1),
     ("disturbance_estimate", RECORD["hat_u"], RECORD["hat_r"] + 1),
     ("external_disturbance", RECORD["ext_u"], RECORD["ext_r"] + 1),
-    *((key, _REF + 2 * k, _REF + 2 * k + 2) for k, key in enumerate(_PAIRS[:2])),
+    ("tau_reference", _REF, _REF + 2),
+    ("position", _POS, _POS + 2),
 )
-CONDITION_VECTOR_SLICES = (
-    ("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1),
-    *((key, _REF + 2 * k, _REF + 2 * k + 2) for k, key in enumerate(_PAIRS) if k >= 2),
-)
+
+
+def _condition_slices() -> tuple[tuple[str, int, int], ...]:
+    slices, at = [("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1)], _CONDITIONS
+    for condition in CONDITIONS:
+        width = condition.shape[-1]  # entries per vessel (core.state.condition_values)
+        slices.append((condition.info, at, at + width))
+        at += width
+    return tuple(slices)
+
+
+CONDITION_VECTOR_SLICES = _condition_slices()
 
 
 def vector_slices(with_conditions: bool) -> tuple[tuple[str, int, int], ...]:
@@ -79,27 +98,28 @@ _COS_PSI, _SIN_PSI = KIN["cos_psi"], KIN["sin_psi"]  # at the current state
 
 @kernel
 def gather_info(
-    time, eta, ctrl, kin, nu, energy, record, current, effectiveness, terms, n_terms, out,
-    out_vec,
+    time, eta, ctrl, kin, nu, energy, record, conditions, terms, n_terms, out, out_vec,
 ):  # pragma: no cover - compiled  # fmt: skip
     """out (B, N, len(INFO_SCALARS) + n_terms): the scalars, then the first n_terms columns
     of terms (B, N, T) (n_terms = 0 at reset, when there are no rewards yet); out_vec
-    (B, N, N_INFO_VECTOR or _CURRENT): the records, then the reference input, the position
-    and, if out_vec has room for them, the conditions."""
+    (B, N, N_INFO_VECTOR or _CONDITIONS): the records, then the reference input, the position
+    and, if out_vec has room for them, the conditions (``conditions``: their views,
+    core.state.condition_views)."""
     k0 = len(INFO_SCALARS)
     n_rec = record.shape[2]
-    conditions = out_vec.shape[2] > _CURRENT
+    with_conditions = out_vec.shape[2] > _CONDITIONS
     for b in range(ctrl.shape[0]):
-        cx, cy = current[b, 0], current[b, 1]
+        cx, cy = conditions_at(conditions, b, 0).current
         for i in range(ctrl.shape[1]):
             v = out_vec[b, i]
             for k in range(n_rec):
                 v[k] = record[b, i, k]
             v[_REF], v[_REF + 1] = ctrl[b, i, _TAU_U], ctrl[b, i, _TAU_R]
             v[_POS], v[_POS + 1] = eta[b, i, 0], eta[b, i, 1]
-            if conditions:
-                v[_CURRENT], v[_CURRENT + 1] = cx, cy
-                v[_EFFECT], v[_EFFECT + 1] = effectiveness[b, i, 0], effectiveness[b, i, 1]
+            if with_conditions:
+                values = condition_values(conditions, b, i)
+                for k in range(N_CONDITION_VALUES):
+                    v[_CONDITIONS + k] = values[k]
             u, w, c, s = nu[b, i, 0], nu[b, i, 1], kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
             o = out[b, i]
             o[_TIME] = time[b]
@@ -128,7 +148,7 @@ class InfoGatherer:
         self.keys = (*INFO_KEYS, *custom_keys)
         self.vector_slices = vector_slices(with_conditions)
         self._buf = np.zeros((n_envs, n_vessels, len(self.keys)))
-        width = N_INFO_VECTOR if with_conditions else _CURRENT
+        width = N_INFO_VECTOR if with_conditions else _CONDITIONS
         self._vec = np.zeros((n_envs, n_vessels, width))
         self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
 
@@ -152,8 +172,7 @@ class InfoGatherer:
             state.nu,
             state.energy,
             state.record,
-            state.current,
-            state.effectiveness,
+            tuple(getattr(state, name) for name in CONDITION_NAMES),
             terms,
             n_terms,
             self._buf,
