@@ -16,7 +16,7 @@ from typing import NamedTuple
 from usv_envs.core.state import DYN, KIN, NOISE_AT
 from usv_envs.jit.boundary import inlined
 from usv_envs.model.control import C, reference_control
-from usv_envs.model.dynamics import body_acceleration, earth_velocity
+from usv_envs.model.dynamics import body_acceleration, earth_velocity_under
 from usv_envs.model.guidance import path_parameter_rate_body
 from usv_envs.model.observer import observer_rate
 from usv_envs.model.params import ControllerParams
@@ -186,14 +186,14 @@ def derivative(plant, model, g, sea_p, y, geo, inputs, waves, k, stage):  # prag
     need: theta_dot (eq. 6) comes from cos/sin(psi - chi_d) (no atan2 for beta or chi_d).
     """
     cp, sp, cd, sd = geo.cos_psi, geo.sin_psi, geo.cos_chi_d, geo.sin_chi_d
-    tau, applied, current = inputs.commanded, inputs.applied, inputs.conditions.current
+    tau, applied = inputs.commanded, inputs.applied
     u, v, r = y[_U], y[_V], y[_R]
     te = external_force(sea_p, y, geo, waves)
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
     m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
     x_e = cd * (y[_X] - geo.x_d) + sd * (y[_Y] - geo.y_d)  # eq. (4)
-    k[stage, _X], k[stage, _Y], k[stage, _PSI] = earth_velocity(
-        cp, sp, u, v, r, current[0], current[1]
+    k[stage, _X], k[stage, _Y], k[stage, _PSI] = earth_velocity_under(
+        inputs.conditions, cp, sp, u, v, r
     )
     k[stage, _U] = du
     k[stage, _V] = dv

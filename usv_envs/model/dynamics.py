@@ -58,6 +58,16 @@ def earth_velocity(
 
 
 @inlined
+def earth_velocity_under(
+    conditions, cp: float, sp: float, u: float, v: float, r: float
+) -> tuple[float, float, float]:
+    """:func:`earth_velocity` under one vessel's ``conditions`` (core.state.Conditions),
+    whose ocean current carries the vessel over ground."""
+    cx, cy = conditions.current
+    return earth_velocity(cp, sp, u, v, r, cx, cy)
+
+
+@inlined
 def kinematics(
     psi: float, u: float, v: float, r: float, cx: float, cy: float
 ) -> tuple[float, float, float]:

@@ -24,6 +24,7 @@ from usv_envs.core.state import (
 from usv_envs.jit.boundary import kernel
 from usv_envs.model.conditions import CONDITIONS
 from usv_envs.model.control import C
+from usv_envs.model.dynamics import earth_velocity_under
 from usv_envs.terms.tables import REWARD_TERMS
 
 # Scalar info entries, in the column order of :func:`gather_info`; reward terms follow.
@@ -109,7 +110,6 @@ def gather_info(
     n_rec = record.shape[2]
     with_conditions = out_vec.shape[2] > _CONDITIONS
     for b in range(ctrl.shape[0]):
-        cx, cy = conditions_at(conditions, b, 0).current
         for i in range(ctrl.shape[1]):
             v = out_vec[b, i]
             for k in range(n_rec):
@@ -128,7 +128,8 @@ def gather_info(
             o[_FORMATION] = math.hypot(ctrl[b, i, _FX], ctrl[b, i, _FY])
             o[_HEADING] = ctrl[b, i, _PSIT]
             o[_SPEED] = math.hypot(u, w)
-            o[_SOG] = math.hypot(u * c - w * s + cx, u * s + w * c + cy)
+            x_dot, y_dot, _ = earth_velocity_under(conditions_at(conditions, b, i), c, s, u, w, 0.0)
+            o[_SOG] = math.hypot(x_dot, y_dot)
             o[_ENERGY] = energy[b, i]
             for k in range(n_terms):
                 o[k0 + k] = terms[b, i, k]
