@@ -83,3 +83,24 @@ def test_no_import_circle(package):
 def test_usv_envs_imports_neither_baselines_nor_training():
     for path in (ROOT / "usv_envs").rglob("*.py"):
         assert not (_imports(path, "baselines") | _imports(path, "training")), path
+
+
+def test_one_env_step_enters_at_most_five_plumbing_files():
+    """A warm env step (its kernels run as Python) enters the laws, the term rows and at most
+    five other files of the package (benchmarks/step_files.py lists them)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from benchmarks.step_files import CONFIGS, kind, trace\n"
+        "for kwargs in CONFIGS:\n"
+        "    print(sorted(p for p in trace(**kwargs) if kind(p) == 'plumbing'))\n"
+    )
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    for line in out.stdout.splitlines():
+        assert len(ast.literal_eval(line)) <= 5, line
