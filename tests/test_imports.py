@@ -104,3 +104,33 @@ def test_one_env_step_enters_at_most_five_plumbing_files():
     assert out.returncode == 0, out.stderr[-2000:]
     for line in out.stdout.splitlines():
         assert len(ast.literal_eval(line)) <= 5, line
+
+
+# The package's layers, bottom first (docs/architecture.md#layers): a module imports only
+# from its own layer or those below it.
+LAYERS = (
+    ("jit",),
+    ("model",),
+    ("config_checks",),
+    ("core",),
+    ("terms",),
+    ("scenarios",),
+    ("envs", "rendering"),
+    ("registration", "formation_v0"),
+    ("",),  # usv_envs/__init__.py
+)
+
+
+def _layer(module: str) -> int:
+    part = module.split(".")[1] if "." in module else ""
+    return next(k for k, names in enumerate(LAYERS) if part in names)
+
+
+def test_dependencies_point_down_the_layers():
+    upward = [
+        f"{module} -> {target}"
+        for module, targets in sorted(_graph("usv_envs").items())
+        for target in sorted(targets)
+        if _layer(target) > _layer(module)
+    ]
+    assert not upward, upward

@@ -13,7 +13,6 @@ import numpy as np
 
 from usv_envs.model.path_library import PATHS, make_path
 from usv_envs.model.paths import Path
-from usv_envs.terms.tables import WEIGHT_KEYS
 
 
 class ConfigError(ValueError, TypeError):
@@ -62,8 +61,8 @@ LIMITS = (
     ("max_thrust", 1e8, "N"),
     ("max_torque", 1e9, "N m"),
     ("sync_gain", 1e3, "1/s"),
-    *((name, 1e6, "so that every reward stays finite") for name in WEIGHT_KEYS),
 )
+MAX_WEIGHT = 1e6  # every reward weight, built-in or custom: so that every reward stays finite
 
 
 class Checker:
@@ -116,9 +115,12 @@ class Checker:
         if value is not None and value > limit:
             self.fail(name, f"must be <= {limit:g} ({what})")
 
-    def limits(self) -> None:
+    def limits(self, weights: Sequence[str] = ()) -> None:
+        """The upper bounds of LIMITS, and MAX_WEIGHT on the reward weights ``weights``."""
         for name, limit, what in LIMITS:
             self.at_most(name, limit, what)
+        for name in weights:
+            self.at_most(name, MAX_WEIGHT, "so that every reward stays finite")
         if self.config.dt < 1e-4:
             self.fail("dt", "must be >= 0.0001 s (episodes would take billions of steps)")
 

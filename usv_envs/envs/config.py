@@ -228,8 +228,9 @@ class EnvConfig:
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first bad argument. Besides types and
-        signs, sizes are bounded (``config_checks.LIMITS``) so that no accepted value makes a
-        reset or a step run out of memory or time, and every reward stays finite."""
+        signs, sizes are bounded (``config_checks.LIMITS`` and ``MAX_WEIGHT``) so that no
+        accepted value makes a reset or a step run out of memory or time, and every reward
+        stays finite."""
         check = Checker(self)
         check.integer("n_vessels", 1)
         for name, options in self._choices():
@@ -263,7 +264,7 @@ class EnvConfig:
         check.boolean("diagnostics")
         check.distances("lookahead")
         check.offsets("formation", self.n_vessels)
-        check.limits()
+        check.limits(WEIGHT_KEYS)
         check.path("path")
         why = check_terms(self, observation_names(self))
         if why is not None:

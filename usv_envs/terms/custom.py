@@ -26,7 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from usv_envs.config_checks import plain
+from usv_envs.config_checks import MAX_WEIGHT, plain
 from usv_envs.terms.rows import OBS_LIMIT
 from usv_envs.terms.tables import REWARD_TERMS, REWARDS, TERMINATION_REASONS
 
@@ -97,7 +97,6 @@ _TERM_TYPES = tuple(cls for _, cls in _KINDS)  # one term where a sequence belon
 
 
 MAX_SIZE = 4096  # observation entries of one term: beyond, a batch's buffers would not fit
-MAX_WEIGHT = 1e6  # the built-in weights' bound (config_checks.LIMITS)
 
 
 def check_terms(config: Any, builtin_names: list[str]) -> str | None:
