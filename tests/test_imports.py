@@ -87,23 +87,19 @@ def test_usv_envs_imports_neither_baselines_nor_training():
 
 def test_one_env_step_enters_at_most_five_plumbing_files():
     """A warm env step (its kernels run as Python) enters the laws, the term rows and at most
-    five other files of the package (benchmarks/step_files.py lists them)."""
-    import os
+    five other files of the package, in each configuration ``python -m
+    benchmarks.step_files`` (the command of docs/architecture.md) traces."""
+    import re
     import subprocess
     import sys
 
-    code = (
-        "from benchmarks.step_files import CONFIGS, kind, trace\n"
-        "for kwargs in CONFIGS:\n"
-        "    print(sorted(p for p in trace(**kwargs) if kind(p) == 'plumbing'))\n"
-    )
-    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     out = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True
+        [sys.executable, "-m", "benchmarks.step_files"], cwd=ROOT, capture_output=True, text=True
     )
     assert out.returncode == 0, out.stderr[-2000:]
-    for line in out.stdout.splitlines():
-        assert len(ast.literal_eval(line)) <= 5, line
+    counts = [int(n) for n in re.findall(r"^  plumbing: (\d+) files$", out.stdout, re.M)]
+    assert len(counts) == 3 and max(counts) <= 5, out.stdout
+    assert "core/advance.py" in out.stdout and "terms/rows.py" in out.stdout
 
 
 # The package's layers, bottom first (docs/architecture.md#layers): a module imports only

@@ -78,7 +78,7 @@ print(round(steady_surge_speed(3400.0), 6), usv_envs.model.paths.wrap(7.0))
 
 
 def test_a_failed_trial_of_the_fast_internals_falls_back_with_a_warning(tmp_path):
-    """numba_ext chooses its mode by a trial build of the fast internals at import: any
+    """The numba boundary chooses its mode by a trial build of the fast internals at import: any
     failure there (simulated here by a trial that raises) gives the plain fallback."""
     env = {**os.environ, "NUMBA_DISABLE_JIT": "0", "USV_ENVS_PLAIN_NUMBA": "0"}
     env["NUMBA_CACHE_DIR"] = str(tmp_path)

@@ -345,7 +345,7 @@ def test_a_path_gives_its_kernels_one_array_type():
 
 
 def test_state_fields_tile_the_kernel_buffer_and_copies_keep_it():
-    """The kernels see a SimState as one buffer (sim_state.state_views): every float field
+    """The kernels see a SimState as one buffer (core.state.state_views): every float field
     is a view of it, the fields cover it exactly once, and a copy is a new buffer with the
     same layout."""
     from usv_envs.core.state import SimState, state_size

@@ -280,7 +280,7 @@ def _info_equal(a, b):
 @CONDITIONS
 @pytest.mark.parametrize("mode", ["full", "residual"])
 def test_one_call_step_equals_the_separate_calls(mode, conditions):
-    """The serial numba step runs as one compiled call (envs.step_kernel); it must give
+    """The serial numba step runs as one compiled call (usv_envs.envs.step); it must give
     exactly what the separate input, physics, energy, feature and info calls give."""
     kwargs = {"scenario": "random", "action_mode": mode, "max_cycles": 12, "w_action_rate": 0.5}
     kwargs.update(conditions)

@@ -60,18 +60,18 @@ from usv_envs.model.observer import lumped_disturbance, observer_estimate
 from usv_envs.model.params import ControllerParams, VesselParams
 from usv_envs.model.paths import offset_path_tangent
 
-# Columns of the kin and record rows (sim_state.KIN_FIELDS, RECORD_FIELDS).
+# Columns of the kin and record rows (core.state.KIN_FIELDS, RECORD_FIELDS).
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
 _COS_CHI_D, _SIN_CHI_D, _SPEED_FACTOR = KIN["cos_chi_d"], KIN["sin_chi_d"], KIN["speed_factor"]
 _TAU_U, _TAU_R, _CMD_U, _CMD_R = RECORD["tau_u"], RECORD["tau_r"], RECORD["cmd_u"], RECORD["cmd_r"]
 _LUMPED, _HAT, _EXT = RECORD["lumped_u"], RECORD["hat_u"], RECORD["ext_u"]  # u, v, r follow
-# Entries of the RK4 state vector (sim_state.DYN_FIELDS) and of the controller's outputs.
+# Entries of the RK4 state vector (core.state.DYN_FIELDS) and of the controller's outputs.
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
 _MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
 _REF_U, _REF_R, _FILT_DOT0, _FILT_DOT1 = C["tau_u"], C["tau_r"], C["filt_dot0"], C["filt_dot1"]
 
 
-# The state arrays the body reads, by name (sim_state.STATE_BLOCKS).
+# The state arrays the body reads, by name (core.state.STATE_BLOCKS).
 _body_state = state_picker(
     "eta", "nu", "mu", "theta", "filt", "sea", "time", "energy", "ctrl", "kin", "record",
     "segments", "offsets",
@@ -149,7 +149,7 @@ def _advance_range(
     call: the packed parameters, and the state and scratch buffers whole (numba types and
     unboxes every array argument, about 60 ns apiece; the views are cut here).
 
-    Its helpers are laws (``numba_ext.inlined``): LLVM inlines them, so passing them the
+    Its helpers are laws (``boundary.inlined``): LLVM inlines them, so passing them the
     arrays costs nothing at run time.
     """
     plant, model, g, sea_p = unpack_params(params)
@@ -294,7 +294,7 @@ def advance(
         params: plant, model, gains and sea parameters packed by :func:`pack_params`.
         tau_offset: (B, N, 2) input added to the reference (or applied alone) [N, N m].
         use_reference: add the reference controller's output to ``tau_offset``.
-        noise: (B, rows, N, NOISE_WIDTH) unit normals (sim_state.NOISE_BLOCKS; ignored
+        noise: (B, rows, N, NOISE_WIDTH) unit normals (core.state.NOISE_BLOCKS; ignored
             when calm); env b
             reads rows noise_pos[b] .. noise_pos[b] + n_steps - 1.
         noise_pos: (B,) int64 first unread row per env; advanced by n_steps for active envs

@@ -270,7 +270,7 @@ class FormationSim:
 
     @property
     def packed_params(self) -> np.ndarray:
-        """Plant, model, gains and sea of the kernel calls (:func:`sim_state.pack_params`)."""
+        """Plant, model, gains and sea of the kernel calls (:func:`core.state.pack_params`)."""
         return self._params
 
     @property

@@ -90,7 +90,7 @@ class EnvConfig:
     episode_time: float | None = _arg(None, "episode length [s]; None: 500 (paper), 250 (random)")
     corridor: float | None = _arg(250.0, "termination distance from the path [m]; None: off")
     # The reward weights (w_cross_track, ..., termination_penalty): one float argument per
-    # row of envs/terms.py::REWARDS, with the row's default and meaning.
+    # row of terms/tables.py::REWARDS, with the row's default and meaning.
     for _row in REWARDS:
         __annotations__[_row.weight] = "float"
         vars()[_row.weight] = _arg(_row.default, _row.meaning)

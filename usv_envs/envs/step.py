@@ -66,7 +66,7 @@ CONSTANT_BLOCKS = (
     Block("head", (N_CONSTANT_SCALARS,), "the CONSTANT_SCALARS"),
     Block("action_scale", (2,), "action -> [N, N m] (thrust, torque)"),
     Block("limits", (2,), "actuator limits [N, N m]"),
-    Block("scales", ("n_scales",), "the observations' scales (term_kernels.SCALES)"),
+    Block("scales", ("n_scales",), "the observations' scales (terms.rows.SCALES)"),
     Block("weights", ("n_weights",), "the reward weights, in REWARDS order"),
     Block("lookahead", ("n_lookahead",), "curvature preview distances [m]"),
 )
@@ -205,11 +205,11 @@ def env_step(
     info_out,
     info_vec,
 ):  # pragma: no cover - compiled
-    """The env step of ``record_actions``, ``simulator._advance_range``, ``energy_rate_since``,
+    """The env step of ``record_actions``, ``core.advance._advance_range``, ``energy_rate_since``,
     ``compute_features`` and, when ``info_terms`` >= 0, ``gather_info`` (with that many
     reward terms), in that order, with their arguments (see each): ``constants`` from
     :func:`pack_step_constants`, ``action_buf`` cut by :func:`action_views`, ``buf`` the state
-    buffer of ``sim_state.state_views``. The arguments that change from step to step come
+    buffer of ``core.state.state_views``. The arguments that change from step to step come
     first; the rest are the same arrays every step (StepPipeline builds them once).
 
     Returns STEP_DONE, or refuses before writing anything: STEP_BAD_ACTION (a non-finite

@@ -45,7 +45,7 @@ from usv_envs.terms.tables import (
 if TYPE_CHECKING:
     from usv_envs.envs.config import EnvConfig
 
-# Re-exported: usv_envs.terms.tables and term_kernels declare them.
+# Re-exported: usv_envs.terms.tables and usv_envs.terms.rows declare them.
 __all__ = [
     "OBS_LIMIT",
     "REWARD_TERMS",
@@ -102,7 +102,7 @@ class Features:
         self._zeros = np.zeros((n_envs, n, 2))
         # zero effort, C-contiguous as the step's energy rate (one compiled signature)
         self._zero_rate = np.zeros((n_envs, n))
-        # The compiled kernel's constant arguments (features_kernel.compute_features order:
+        # The compiled kernel's constant arguments (terms.kernel.compute_features order:
         # lookahead, limits, scales, weights, corridor, observe_dist, observe_coord, frame,
         # residual) and its output buffers (obs, terms, reason, vessel).
         self.constants = (

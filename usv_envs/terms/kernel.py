@@ -164,7 +164,7 @@ def _compiled_features(table_key: str):
 
         state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets) (``SimState`` fields);
         actions = (last_action, energy_rate, action_change) (B, N, ...); constants =
-        ``Features.constants``: (lookahead, limits, scales (``term_kernels.SCALES``, read by
+        ``Features.constants``: (lookahead, limits, scales (``terms.rows.SCALES``, read by
         name), weights (one per reward term, in REWARD_TERMS order), corridor (< 0: no
         corridor check), observe_dist, observe_coord, frame, residual).
         """
@@ -177,7 +177,7 @@ def _compiled_features(table_key: str):
         n = eta.shape[1]
         cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
         sin_psi = np.empty(n)
-        # In term_kernels.INPUTS order.
+        # In terms.rows.INPUTS order.
         inputs = (
             eta, nu, mu, ctrl, theta, offsets, lookahead, last_action, energy_rate,
             action_change, limits, scales, cos_psi, sin_psi, corridor, frame,
