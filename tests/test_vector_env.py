@@ -309,8 +309,20 @@ def test_one_call_step_equals_the_separate_calls(mode, conditions):
             break
 
 
-def test_step_constant_positions_follow_their_declaration():
-    from usv_envs.envs import step as step_kernel
+def test_step_constants_read_back_what_was_packed():
+    """The fused step's packed constants give back the step's scalars and every field of
+    the features' constants, by name and of its kind, whatever the options."""
+    from usv_envs.envs import step
+    from usv_envs.envs.formation import FormationParallelEnv
 
-    for k, name in enumerate(step_kernel.CONSTANT_SCALARS):
-        assert getattr(step_kernel, f"_{name.upper()}") == k, name
+    env = FormationParallelEnv(observe_coordination=True, corridor=None, offset_frame="path")
+    fc = env.features.constants
+    packed = step.pack_step_constants(5, 0.05, True, 3, 7, 2.0, np.array([1.0, 2.0]), fc)
+    *scalars, scale, features = step._step_constants(packed)
+    assert scalars == [5, 0.05, True, 3, 7, 2.0]
+    np.testing.assert_array_equal(scale, [1.0, 2.0])
+    assert features._fields == fc._fields
+    for name in fc._fields:
+        np.testing.assert_array_equal(getattr(features, name), getattr(fc, name))
+    assert features.observe_coord is True and features.observe_dist is False
+    assert features.frame == 1 and features.corridor == -1.0

@@ -28,20 +28,30 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from usv_envs.core.advance import _advance_range
-from usv_envs.core.layout import Block, chunk_bounds, size_function, views_function
+from usv_envs.core.layout import (
+    Block,
+    chunk_bounds,
+    column_index,
+    generated_function,
+    size_function,
+    views_function,
+)
 from usv_envs.core.sim import FormationSim
 from usv_envs.core.state import condition_views, state_picker, state_views
 from usv_envs.jit.boundary import inline_jitable, kernel
 from usv_envs.terms.features import REWARD_TERMS, Features
 from usv_envs.terms.info import InfoGatherer, gather_info
 from usv_envs.terms.kernel import compute_features
+from usv_envs.terms.rows import FeatureActions, FeatureState
+from usv_envs.terms.tables import FEATURE_ARRAYS, FEATURE_FLAGS, FEATURE_SCALARS, FeatureConstants
 
 if TYPE_CHECKING:
     from usv_envs.envs.config import EnvConfig
 
 StepOutput = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
-# Scalars at the head of the packed constants, in this order; the arrays follow.
+# Scalars at the head of the packed constants, in this order; the arrays follow. The
+# features' scalars and flags are those FeatureConstants declares (terms/tables.py).
 CONSTANT_SCALARS = (
     "n_steps",  # physics steps per env step
     "dt",  # physics step [s]
@@ -49,16 +59,14 @@ CONSTANT_SCALARS = (
     "n_vessels",
     "max_segments",  # path table capacity per env
     "inv_period",  # 1 / agent period [1/s]
-    "corridor",  # [m]; < 0: no corridor check
-    "observe_dist",  # (0 / 1)
-    "observe_coord",  # (0 / 1)
-    "frame",  # offset frame code (0 earth, 1 path)
-    "residual",  # observe the reference input (0 / 1)
+    *(name for name, _ in FEATURE_SCALARS),  # corridor [m] (< 0: none), frame code
+    *FEATURE_FLAGS,  # one per observation option (0 / 1)
     "n_scales",
     "n_weights",
     "n_lookahead",
 )
 N_CONSTANT_SCALARS = len(CONSTANT_SCALARS)
+_AT = column_index(CONSTANT_SCALARS)
 
 
 # The arrays after the scalars, in this order; their sizes are scalars of the head.
@@ -86,13 +94,13 @@ def pack_step_constants(
     max_segments: int,
     inv_period: float,
     action_scale: np.ndarray,
-    feature_constants: tuple,
+    feature_constants: FeatureConstants,
 ) -> np.ndarray:
     """Every constant of an :func:`env_step` call in one float64 array, the blocks of
     ``CONSTANT_BLOCKS`` in order: the ``CONSTANT_SCALARS``, action_scale, limits, scales,
     weights and lookahead (``feature_constants`` is
     :attr:`usv_envs.terms.features.Features.constants`)."""
-    lookahead, limits, scales, weights, corridor, dist, coord, frame, residual = feature_constants
+    fc = feature_constants
     scalars = {
         "n_steps": n_steps,
         "dt": dt,
@@ -100,45 +108,49 @@ def pack_step_constants(
         "n_vessels": n_vessels,
         "max_segments": max_segments,
         "inv_period": inv_period,
-        "corridor": corridor,
-        "observe_dist": dist,
-        "observe_coord": coord,
-        "frame": frame,
-        "residual": residual,
-        "n_scales": len(scales),
-        "n_weights": len(weights),
-        "n_lookahead": len(lookahead),
+        **{name: getattr(fc, name) for name, _ in FEATURE_SCALARS},
+        **{flag: getattr(fc, flag) for flag in FEATURE_FLAGS},
+        "n_scales": len(fc.scales),
+        "n_weights": len(fc.weights),
+        "n_lookahead": len(fc.lookahead),
     }
     head = [scalars[name] for name in CONSTANT_SCALARS]
-    parts = [head, action_scale, limits, scales, weights, lookahead]
+    parts = [head, action_scale, fc.limits, fc.scales, fc.weights, fc.lookahead]
     return np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts])
 
 
-# Positions of the scalars in the packed constants (numba reads the globals as constants).
-(
-    _N_STEPS, _DT, _USE_REFERENCE, _N_VESSELS, _MAX_SEGMENTS, _INV_PERIOD, _CORRIDOR,
-    _OBSERVE_DIST, _OBSERVE_COORD, _FRAME, _RESIDUAL, _N_SCALES, _N_WEIGHTS, _N_LOOKAHEAD,
-) = range(N_CONSTANT_SCALARS)  # fmt: skip
+def _feature_reader():
+    """``feature_constants(c, lookahead, limits, scales, weights)``: the FeatureConstants of
+    a packed array ``c``, its scalars and flags read from the head by name and converted back
+    to their kinds (jitable, inlined)."""
+    kinds = {**dict(FEATURE_SCALARS), **dict.fromkeys(FEATURE_FLAGS, bool)}
+    convert = {float: "c[{}]", int: "int(c[{}])", bool: "bool(c[{}] != 0.0)"}
+    fields = [
+        name if name in FEATURE_ARRAYS else convert[kinds[name]].format(_AT[name])
+        for name in FeatureConstants._fields
+    ]
+    source = (
+        "def feature_constants(c, lookahead, limits, scales, weights):\n"
+        f"    return FeatureConstants({', '.join(fields)})\n"
+    )
+    namespace = {"FeatureConstants": FeatureConstants}
+    return inline_jitable(generated_function("feature_constants", source, namespace))
+
+
+_feature_constants = _feature_reader()
+_N_STEPS, _DT, _USE_REFERENCE = _AT["n_steps"], _AT["dt"], _AT["use_reference"]
+_N_VESSELS, _MAX_SEGMENTS, _INV_PERIOD = _AT["n_vessels"], _AT["max_segments"], _AT["inv_period"]
+_N_SCALES, _N_WEIGHTS, _N_LOOKAHEAD = _AT["n_scales"], _AT["n_weights"], _AT["n_lookahead"]
 
 
 @inline_jitable
 def _step_constants(c):  # pragma: no cover - compiled
     """The constants of a :func:`pack_step_constants` array: the step's scalars, the action
-    scale, and the features' constants (borrowed views and scalars, as Features.constants)."""
+    scale, and the features' constants (borrowed views and scalars, a FeatureConstants)."""
     _, action_scale, limits, scales, weights, lookahead = _constant_views(
         c, int(c[_N_SCALES]), int(c[_N_WEIGHTS]), int(c[_N_LOOKAHEAD])
     )
-    features = (  # in the order of Features.constants
-        lookahead,
-        limits,
-        scales,
-        weights,
-        c[_CORRIDOR],
-        c[_OBSERVE_DIST] != 0.0,
-        c[_OBSERVE_COORD] != 0.0,
-        int(c[_FRAME]),
-        c[_RESIDUAL] != 0.0,
-    )
+    features = _feature_constants(c, lookahead, limits, scales, weights)
     scalars = (int(c[_N_STEPS]), c[_DT], c[_USE_REFERENCE] != 0.0, int(c[_N_VESSELS]))
     return (*scalars, int(c[_MAX_SEGMENTS]), c[_INV_PERIOD], action_scale, features)
 
@@ -247,9 +259,9 @@ def env_step(
     st = state_views(buf, n_envs, n_vessels, max_segments)
     (eta, nu, mu, theta, time, energy, ctrl, kin, record, seg, offsets) = _feature_state(st)
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
-    state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets)
-    outputs = (obs, terms, reason, vessel)
-    compute_features(state, (last_action, energy_rate, change), features, outputs, lo, hi)
+    state = FeatureState(eta, nu, mu, ctrl, theta, seg, nseg, offsets)
+    actions = FeatureActions(last_action, energy_rate, change)
+    compute_features(state, actions, features, (obs, terms, reason, vessel), lo, hi)
     if info_terms >= 0:
         gather_info(
             time, eta, ctrl, kin, nu, energy, record, condition_views(st), terms, info_terms,

@@ -32,12 +32,16 @@ from usv_envs.terms.rows import (
     SURGE_ERR_SCALE,
     U_SCALE,
     V_SCALE,
+    FeatureActions,
+    FeatureState,
 )
 from usv_envs.terms.tables import (
+    OPTIONS,
     REWARD_TERMS,
     TERM_INDEX,
     TERMINATION_REASONS,
     WEIGHT_KEYS,
+    FeatureConstants,
     observation_names,
     termination_reason,
 )
@@ -102,19 +106,16 @@ class Features:
         self._zeros = np.zeros((n_envs, n, 2))
         # zero effort, C-contiguous as the step's energy rate (one compiled signature)
         self._zero_rate = np.zeros((n_envs, n))
-        # The compiled kernel's constant arguments (terms.kernel.compute_features order:
-        # lookahead, limits, scales, weights, corridor, observe_dist, observe_coord, frame,
-        # residual) and its output buffers (obs, terms, reason, vessel).
-        self.constants = (
-            self._lookahead,
-            self._limits,
-            self._scales,
-            self._weights,
-            self._corridor,
-            cfg.observe_disturbance_estimate,
-            cfg.observe_coordination,
-            self._frame,
-            cfg.action_mode == "residual",
+        # The compiled kernel's constants, by name, and its output buffers (obs, terms,
+        # reason, vessel).
+        self.constants = FeatureConstants(
+            lookahead=self._lookahead,
+            limits=self._limits,
+            scales=self._scales,
+            weights=self._weights,
+            corridor=self._corridor,
+            frame=self._frame,
+            **{flag: when(cfg) for when, flag in OPTIONS.values()},
         )
         self.outputs = (self._obs, self._terms, self._reason, self._vessel)
 
@@ -149,8 +150,8 @@ class Features:
         from usv_envs.terms import kernel as features_kernel
 
         st = sim.state
-        state = (st.eta, st.nu, st.mu, st.ctrl, st.theta, st.segments, st.n_segments, st.offsets)
-        actions = (last_action, energy_rate, action_change)
+        state = FeatureState(*(getattr(st, name) for name in FeatureState._fields))
+        actions = FeatureActions(last_action, energy_rate, action_change)
         # A threaded simulation computes its features on the same threads (its step has just
         # set numba's thread count).
         if sim.parallel:

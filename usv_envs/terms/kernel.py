@@ -17,18 +17,10 @@ from numba import prange
 from numba.extending import register_jitable
 
 from usv_envs.core.layout import THREAD_CHUNKS, chunk_bounds, generated_function
-from usv_envs.jit.boundary import COUNTED, UNCOUNTED, jit
-from usv_envs.terms.rows import (
-    ENV_INPUTS,
-    INPUTS,
-    SCALE_INDEX,
-    formation_cost,
-)
-from usv_envs.terms.tables import OBSERVATIONS, OPTIONS, REWARDS, TERMINATIONS
+from usv_envs.jit.boundary import COUNTED, UNCOUNTED, inline_jitable, jit
+from usv_envs.terms.rows import ENV_INPUTS, INPUT_NAMES, INPUTS, formation_cost
+from usv_envs.terms.tables import FEATURE_FLAGS, OBSERVATIONS, OPTIONS, REWARDS, TERMINATIONS
 
-_S_OBS_LIMIT = SCALE_INDEX["obs_limit"]
-# The compiled flags of the optional observation rows, in the writer's signature order.
-_FLAGS = tuple(flag for _, flag in OPTIONS.values())
 _TRAILING = {"obs": ("b", "i", "o", "k"), "reward": ("b", "i", "w"), "end": ("b", "i")}
 
 
@@ -41,7 +33,7 @@ def _call(kind: str, r: int, row, last: str) -> str:
     if tuple(params[-len(trailing) :]) != trailing:
         raise ValueError(f"{row.kernel.__name__} must end with the parameters {trailing}")
     inputs = params[: -len(trailing)]
-    unknown = sorted(set(inputs) - set(INPUTS) - set(ENV_INPUTS))
+    unknown = sorted(set(inputs) - set(INPUT_NAMES) - set(ENV_INPUTS))
     if unknown:
         raise ValueError(f"{row.kernel.__name__} reads unknown inputs {unknown}")
     return f"{kind}{r}({', '.join([*inputs, *trailing[:-1], last])})"
@@ -95,15 +87,29 @@ def _indented(lines: list[str], depth: int) -> list[str]:
     return [" " * (4 * depth) + line for line in lines]
 
 
+def _inputs_gatherer():
+    """``gather_inputs(state, actions, constants, cos_psi, sin_psi)``: the rows' inputs, in
+    INPUTS order, from their declared sources."""
+    sources = "".join(f"{source}, " for _, source, _ in INPUTS)
+    source = (
+        f"def gather_inputs(state, actions, constants, cos_psi, sin_psi):\n    return ({sources})\n"
+    )
+    # Copied into its caller (it returns arrays: compiled on its own without reference
+    # counts, it would hand its counting caller references it never took).
+    return inline_jitable(generated_function("gather_inputs", source, {}))
+
+
+_gather_inputs = _inputs_gatherer()
+
+
 def _batch_writer():
-    """``features_of_envs(inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, weights,
-    *flags)``: for each env b in lo .. hi - 1, the termination rows, then each vessel's
-    observation rows into ``obs[b, i]`` and reward rows into ``terms[b, i]`` (with their
-    sum last). One call per batch: a call per vessel, with these arguments, cost more than
-    the rows."""
+    """``features_of_envs(inputs, state, constants, lo, hi, obs, terms, reason, vessel)``:
+    for each env b in lo .. hi - 1, the termination rows, then each vessel's observation
+    rows into ``obs[b, i]`` and reward rows into ``terms[b, i]`` (with their sum last). One
+    call per batch: a call per vessel, with these arguments, cost more than the rows."""
     namespace = {"math": math, "formation_cost": formation_cost}
-    params = "inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, weights"
-    head = f"def features_of_envs({params}, {', '.join(_FLAGS)}):"
+    params = "inputs, state, constants, lo, hi, obs, terms, reason, vessel"
+    head = f"def features_of_envs({params}):"
     env_lines = [
         "for i in range(n):",
         "    cos_psi[i] = math.cos(eta[b, i, 2])",
@@ -135,7 +141,11 @@ def _batch_writer():
     ]
     lines = [
         head,
-        f"    {', '.join(INPUTS)} = inputs",
+        f"    {', '.join(INPUT_NAMES)} = inputs",
+        "    seg = state.segments",
+        "    nseg = state.n_segments",
+        "    weights = constants.weights",
+        *(f"    {flag} = constants.{flag}" for flag in FEATURE_FLAGS),
         "    n = eta.shape[1]",
         "    n_terms = terms.shape[2] - 1",
         "    for b in range(lo, hi):",
@@ -162,31 +172,18 @@ def _compiled_features(table_key: str):
         bounds are int64 from Python and from the fused step alike: one compilation serves
         both (a literal bound would compile another).
 
-        state = (eta, nu, mu, ctrl, theta, seg, nseg, offsets) (``SimState`` fields);
-        actions = (last_action, energy_rate, action_change) (B, N, ...); constants =
-        ``Features.constants``: (lookahead, limits, scales (``terms.rows.SCALES``, read by
-        name), weights (one per reward term, in REWARD_TERMS order), corridor (< 0: no
-        corridor check), observe_dist, observe_coord, frame, residual).
+        ``state`` a :class:`~usv_envs.terms.rows.FeatureState`, ``actions`` a
+        :class:`~usv_envs.terms.rows.FeatureActions` and ``constants`` the
+        :class:`~usv_envs.terms.tables.FeatureConstants` (``Features.constants``); the rows
+        read them by name (``terms.rows.INPUTS``).
         """
-        eta, nu, mu, ctrl, theta, seg, nseg, offsets = state
-        last_action, energy_rate, action_change = actions
-        (lookahead, limits, scales, weights, corridor) = constants[:5]
-        (observe_dist, observe_coord, frame, residual) = constants[5:]
         obs, terms, reason, vessel = outputs
         _ = table_key  # read here, so that it is part of the closure (see above)
-        n = eta.shape[1]
+        n = state.eta.shape[1]
         cos_psi = np.empty(n)  # each vessel's heading, once per env (neighbours reuse it)
         sin_psi = np.empty(n)
-        # In terms.rows.INPUTS order.
-        inputs = (
-            eta, nu, mu, ctrl, theta, offsets, lookahead, last_action, energy_rate,
-            action_change, limits, scales, cos_psi, sin_psi, corridor, frame,
-            scales[_S_OBS_LIMIT],
-        )  # fmt: skip
-        _features_of_envs(
-            inputs, seg, nseg, lo, hi, obs, terms, reason, vessel, weights, observe_coord,
-            observe_dist, residual,
-        )  # fmt: skip
+        inputs = _gather_inputs(state, actions, constants, cos_psi, sin_psi)
+        _features_of_envs(inputs, state, constants, lo, hi, obs, terms, reason, vessel)
 
     return jit(**COUNTED)(compute_features)
 
@@ -200,7 +197,7 @@ def compute_features_parallel(state, actions, constants, outputs):  # pragma: no
     (usv_envs.core.layout): the same numbers, for the threaded vector env (where the serial
     features took a seventh of a step). A parallel compilation of the body itself took 35 s
     more on a cold cache."""
-    n_envs = state[0].shape[0]
+    n_envs = state.eta.shape[0]
     n_chunks = min(n_envs, THREAD_CHUNKS)
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(c, n_envs, n_chunks)

@@ -20,6 +20,7 @@ time.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -92,26 +93,51 @@ _S_OVERSPEED = SCALE_INDEX["overspeed"]
 _S_PROGRESS_MIN, _S_PROGRESS_MAX = SCALE_INDEX["progress_min"], SCALE_INDEX["progress_max"]
 
 
-# What a row may read, by parameter name (B envs x N vessels).
+class FeatureState(NamedTuple):
+    """The simulation arrays the features read (SimState fields of the same names)."""
+
+    eta: Any
+    nu: Any
+    mu: Any
+    ctrl: Any
+    theta: Any
+    segments: Any
+    n_segments: Any
+    offsets: Any
+
+
+class FeatureActions(NamedTuple):
+    """The step's action bookkeeping the features read, (B, N, ...)."""
+
+    last_action: Any
+    energy_rate: Any
+    action_change: Any
+
+
+# What a row may read, by parameter name (B envs x N vessels): (name, where the features
+# take it from (``state`` a FeatureState, ``actions`` FeatureActions, ``constants``
+# tables.FeatureConstants, ``cos_psi``/``sin_psi`` per-env scratch), meaning). The
+# generated caller builds them from these sources: a new input is one row.
 INPUTS = (
-    "eta",  # (B, N, 3) x [m], y [m], psi [rad]
-    "nu",  # (B, N, 3) u [m/s], v [m/s], r [rad/s]
-    "mu",  # (B, N, 3) observer states
-    "ctrl",  # (B, N, N_CTRL) reference controller at the current state (control.C)
-    "theta",  # (B, N) path parameters [m]
-    "offsets",  # (B, N, 2) formation offsets [m]
-    "lookahead",  # (L,) preview distances [m]
-    "last_action",  # (B, N, 2) previous actions [-]
-    "energy_rate",  # (B, N) mean normalised effort over the step [-]
-    "action_change",  # (B, N, 2) action minus previous action [-]
-    "limits",  # (2,) max thrust [N], max torque [N m]
-    "scales",  # SCALES, read by SCALE_INDEX
-    "cos_psi",  # (N,) cos(psi) of env b's vessels
-    "sin_psi",  # (N,) sin(psi)
-    "corridor",  # [m]; < 0: no corridor check
-    "frame",  # offset frame code
-    "lim",  # observation clip
+    ("eta", "state.eta", "(B, N, 3) x [m], y [m], psi [rad]"),
+    ("nu", "state.nu", "(B, N, 3) u [m/s], v [m/s], r [rad/s]"),
+    ("mu", "state.mu", "(B, N, 3) observer states"),
+    ("ctrl", "state.ctrl", "(B, N, N_CTRL) reference controller at the current state"),
+    ("theta", "state.theta", "(B, N) path parameters [m]"),
+    ("offsets", "state.offsets", "(B, N, 2) formation offsets [m]"),
+    ("lookahead", "constants.lookahead", "(L,) preview distances [m]"),
+    ("last_action", "actions.last_action", "(B, N, 2) previous actions [-]"),
+    ("energy_rate", "actions.energy_rate", "(B, N) mean normalised effort over the step [-]"),
+    ("action_change", "actions.action_change", "(B, N, 2) action minus previous action [-]"),
+    ("limits", "constants.limits", "(2,) max thrust [N], max torque [N m]"),
+    ("scales", "constants.scales", "SCALES, read by SCALE_INDEX"),
+    ("cos_psi", "cos_psi", "(N,) cos(psi) of env b's vessels"),
+    ("sin_psi", "sin_psi", "(N,) sin(psi)"),
+    ("corridor", "constants.corridor", "[m]; < 0: no corridor check"),
+    ("frame", "constants.frame", "offset frame code"),
+    ("lim", f"constants.scales[{SCALE_INDEX['obs_limit']}]", "observation clip"),
 )
+INPUT_NAMES = tuple(name for name, _, _ in INPUTS)
 ENV_INPUTS = (
     "seg_b",  # env b's path segment table
     "nseg_b",  # its number of segments

@@ -14,7 +14,7 @@ two against each other. User-defined terms are added at construction instead
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from usv_envs.terms import rows as tk
 
@@ -28,6 +28,22 @@ OPTIONS = {
     ),
     "residual": (lambda cfg: cfg.action_mode == "residual", "residual"),
 }
+# The features' constants, declared once and read by name (Features.constants builds them, the
+# fused env step packs them into its constants and rebuilds them, envs/step.py): the arrays,
+# the scalars with their kinds, then one flag per option.
+FEATURE_ARRAYS = ("lookahead", "limits", "scales", "weights")
+FEATURE_SCALARS = (("corridor", float), ("frame", int))
+FEATURE_FLAGS = tuple(flag for _, flag in OPTIONS.values())
+FeatureConstants = NamedTuple(
+    "FeatureConstants",
+    [(name, Any) for name in (*FEATURE_ARRAYS, *(n for n, _ in FEATURE_SCALARS), *FEATURE_FLAGS)],
+)
+FeatureConstants.__doc__ = (
+    "The features' constants: lookahead (L,) [m], limits (2,) [N, N m], scales (SCALES), "
+    "weights (one per reward term), corridor [m] (< 0: none), frame (offset frame code), "
+    "and one bool per option (OPTIONS)."
+)
+
 _WHEN = {
     "observe_coordination": "`observe_coordination`",
     "observe_disturbance_estimate": "`observe_disturbance_estimate`",
