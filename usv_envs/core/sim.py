@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -62,6 +63,17 @@ def default_offsets(n_vessels: int, spacing: float = 100.0) -> tuple[tuple[float
         side = 1.0 if k % 2 == 1 else -1.0
         offsets.append((0.0, side * rank * spacing))
     return tuple(offsets)
+
+
+class SimCheckpoint(NamedTuple):
+    """A :class:`FormationSim`'s mutable state at :meth:`FormationSim.checkpoint`."""
+
+    buf: np.ndarray
+    n_segments: np.ndarray
+    paths: list
+    noise_pos: np.ndarray
+    noise_end: np.ndarray
+    refill: list  # [noise buffer, [(generator, its state)]] before the first refill, or []
 
 
 @dataclass(frozen=True)
@@ -168,8 +180,44 @@ class FormationSim:
         self._env0 = np.zeros(1, dtype=np.int64)
         self._default_conditions = default_conditions(self.n_vessels)
         self.paths: list[Path] = [config.path] * self.n_envs
+        self._checkpoint: SimCheckpoint | None = None
         for b in range(self.n_envs):
             self.set_path(b, config.path, config.offsets)
+
+    # ------------------------------------------------------------------ undo
+    def checkpoint(self) -> SimCheckpoint:
+        """What a step or a reset may change, saved so that :meth:`restore` undoes it: the
+        state buffer, the path tables' lengths and the paths, the noise positions, and, once
+        a noise refill happens before :meth:`release`, the noise buffer and the generators'
+        states as they were before it."""
+        self._checkpoint = SimCheckpoint(
+            self.state.buf.copy(),
+            self.state.n_segments.copy(),
+            list(self.paths),
+            self._noise_pos.copy(),
+            self._noise_end.copy(),
+            [],
+        )
+        return self._checkpoint
+
+    def restore(self, saved: SimCheckpoint) -> None:
+        """Undo everything since :meth:`checkpoint` returned ``saved``."""
+        self.state.buf[:] = saved.buf
+        self.state.n_segments[:] = saved.n_segments
+        self.paths[:] = saved.paths
+        if saved.refill:
+            noise, generators = saved.refill
+            self._noise = noise
+            self._set_noise_buffers()
+            for rng, bit_state in generators:
+                rng.bit_generator.state = bit_state
+        self._noise_pos[:] = saved.noise_pos
+        self._noise_end[:] = saved.noise_end
+        self._checkpoint = None
+
+    def release(self) -> None:
+        """Keep everything since the last :meth:`checkpoint` (stop saving refills)."""
+        self._checkpoint = None
 
     # ------------------------------------------------------------------ set-up
     def set_path(
@@ -305,6 +353,13 @@ class FormationSim:
             grown[:, : self._noise.shape[1]] = self._noise
             self._noise = grown
             self._set_noise_buffers()
+        saved = self._checkpoint
+        if saved is not None and not saved.refill:  # the first refill since the checkpoint
+            states = {id(rngs[b]): rngs[b] for b in short.tolist()}
+            saved.refill[:] = (
+                self._noise.copy(),
+                [(rng, rng.bit_generator.state) for rng in states.values()],
+            )
         for b in short.tolist():
             self._generators.update(b, rngs[b])
         rows = self._generators.rows

@@ -24,6 +24,7 @@ from usv_envs.model.params import (
 )
 from usv_envs.model.sea import SEA_STATES
 from usv_envs.scenarios.base import Scenario
+from usv_envs.scenarios.paper import PaperScenario
 from usv_envs.scenarios.random import (
     RANDOM_DEFAULTS,
     RANDOM_OPTIONS,
@@ -163,6 +164,12 @@ class EnvConfig:
         """The custom terms of ``kind`` (``observation_terms``, ``reward_terms`` or
         ``termination_terms``): the argument's, then the scenario's own."""
         return getattr(self, kind) + tuple(getattr(self.scenario_object, kind)(self))
+
+    @property
+    def user_scenario(self) -> bool:
+        """Whether the scenario is user code (a class other than the built-in two), whose
+        hooks a reset runs."""
+        return type(self.scenario_object) not in (PaperScenario, RandomScenario)
 
     @property
     def has_conditions(self) -> bool:

@@ -163,6 +163,7 @@ class FormationParallelEnv(ParallelEnv):
             -OBS_LIMIT, OBS_LIMIT, (n * self.features.obs_dim + 1,), np.float32
         )
         self._pipeline = StepPipeline(cfg, self.sim, self.features)
+        self._custom = self.features.has_custom  # user code runs in steps and resets
         self._obs = np.zeros((n, self.features.obs_dim), np.float32)  # the last observations
         self._cycle = 0
         self._rngs: list[np.random.Generator] = []
@@ -214,18 +215,27 @@ class FormationParallelEnv(ParallelEnv):
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         seed = checked_seed(seed)
-        if seed is not None or self.np_random is None:
-            self.np_random, self._np_random_seed = seeding.np_random(seed)
-        rng = self.np_random
-        self._rngs = [rng]
-        cfg = self.cfg
-        reset_envs(self.sim, cfg, self._sim_config, [0], self._rngs)
+        before = (self.np_random, self._np_random_seed, self._rngs)
+        saved = self._pipeline.checkpoint() if self._custom else None
+        try:
+            if seed is not None or self.np_random is None:
+                self.np_random, self._np_random_seed = seeding.np_random(seed)
+            self._rngs = [self.np_random]
+            reset_envs(self.sim, self.cfg, self._sim_config, [0], self._rngs)
+            self._pipeline.restart(slice(None))
+            obs = self._pipeline.observe()[0]  # runs the custom terms
+        except BaseException:  # a scenario hook or a custom term refused: nothing changes
+            self.np_random, self._np_random_seed, self._rngs = before
+            if saved is not None:
+                self._pipeline.restore(saved)
+            raise
+        if saved is not None:
+            self.sim.release()
+        self._obs = obs
         self.agents = list(self.possible_agents)
         self._cycle = 0
-        self._pipeline.restart(slice(None))
-        self._obs = self._pipeline.observe()[0]
         self._trail = [np.array(self.sim.state.eta[0, :, :2])]
-        infos = self._reset_infos() if cfg.diagnostics else self._lean_infos(0)
+        infos = self._reset_infos() if self.cfg.diagnostics else self._lean_infos(0)
         if self.render_mode == "human":
             self.render()
         return self._obs_dict(), infos
@@ -235,7 +245,11 @@ class FormationParallelEnv(ParallelEnv):
             raise RuntimeError("step() called on a finished episode: call reset() first")
         action = self._validate(actions)
         diagnostics = self.cfg.diagnostics
-        if self._pipeline.step(action, self._rngs, diagnostics) is None:  # fills the views
+        if self._custom:  # user code runs in the step: undo it all if that raises
+            done = self._guarded_step(action, diagnostics)
+        else:
+            done = self._pipeline.step(action, self._rngs, diagnostics)  # fills the views
+        if done is None:
             self._explain_bad_action(actions)  # not finite (and nothing changed): raises
         obs_rows = self._obs_rows.copy()  # the caller's; state() reads the buffer itself
         self._obs = self._obs_rows
@@ -266,6 +280,18 @@ class FormationParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def _guarded_step(self, action: np.ndarray, diagnostics: bool) -> tuple | None:
+        """The pipeline's step, undone if a custom term raises (or returns what the env
+        refuses)."""
+        saved = self._pipeline.checkpoint()
+        try:
+            done = self._pipeline.step(action, self._rngs, diagnostics)
+        except BaseException:
+            self._pipeline.restore(saved)
+            raise
+        self.sim.release()
+        return done
 
     def state(self) -> np.ndarray:
         frac = np.float32(min(self._cycle / self.max_cycles, 1.0))

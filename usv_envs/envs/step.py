@@ -379,6 +379,23 @@ class StepPipeline:
         self.__dict__.update(state)
         self._bind()
 
+    def checkpoint(self) -> tuple:
+        """Everything a step or a reset changes, saved for :meth:`restore`: the simulation's
+        (:meth:`FormationSim.checkpoint`), the action bookkeeping, the features' outputs,
+        the info buffers and the custom terms' values. The envs take one before a call that
+        runs user code (custom terms, a scenario's hooks), so that an exception from it
+        changes nothing."""
+        copies = [self._action_buf, *self.features.outputs, *self.info.buffers]
+        copies.append(self.features.custom.values)
+        return self.sim.checkpoint(), [(a, a.copy()) for a in copies]
+
+    def restore(self, saved: tuple) -> None:
+        """Undo everything since :meth:`checkpoint` returned ``saved``."""
+        sim_saved, copies = saved
+        self.sim.restore(sim_saved)
+        for array, copy in copies:
+            array[...] = copy
+
     def restart(self, envs: np.ndarray | slice) -> None:
         """Forget the previous actions and effort of ``envs`` (after their reset)."""
         self.last_action[envs] = 0.0

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -89,6 +90,9 @@ class FormationVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, b)
         self.action_space = batch_space(self.single_action_space, b)
         self._pipeline = StepPipeline(cfg, self.sim, self.features)
+        # User code runs in steps (custom terms, a scenario's hooks at an autoreset): a call
+        # that raises is undone (checkpoint and restore).
+        self._guarded = self.features.has_custom or cfg.user_scenario
         self._cycles = np.zeros(b, dtype=np.int64)
         self._obs = np.zeros((b, n, self.obs_dim), np.float32)
         self._rngs: list[np.random.Generator | None] = [None] * b
@@ -98,17 +102,41 @@ class FormationVectorEnv(VectorEnv):
         self, seed: int | Sequence[int] | None = None, options: dict | None = None
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         seeds = checked_seeds(seed, self.num_envs)  # all checked before any generator changes
-        if seeds[0] is not None or self._np_random is None:  # VectorEnv.np_random: for users
-            self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
-        for b, s in enumerate(seeds):
-            if s is not None or self._rngs[b] is None:
-                self._rngs[b] = seeding.np_random(s)[0]
-        self._reset_envs(np.arange(self.num_envs))
-        self._obs = self._pipeline.observe()
+        before = (self._np_random, self._np_random_seed, list(self._rngs))
+        with self._undone_on_error(before):
+            if seeds[0] is not None or self._np_random is None:  # VectorEnv.np_random
+                self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
+            for b, s in enumerate(seeds):
+                if s is not None or self._rngs[b] is None:
+                    self._rngs[b] = seeding.np_random(s)[0]
+            self._reset_envs(np.arange(self.num_envs))
+            obs = self._pipeline.observe()
+        self._obs = obs
         no_reason = np.zeros(self.num_envs, np.int64)
         if not self.cfg.diagnostics:
             return self._obs.copy(), self._lean_infos(no_reason, np.full(self.num_envs, -1))
         return self._obs.copy(), self._infos(no_reason, after_step=False)
+
+    @contextlib.contextmanager
+    def _undone_on_error(self, generators: tuple | None = None) -> Iterator[None]:
+        """Undo the simulation, the step's bookkeeping, the episode counters and (given
+        ``generators``: the env's and the sub-envs' generators) the generators if the body
+        raises; user code can raise in a reset (scenario hooks, custom terms) and in a step
+        (custom terms, the hooks of an autoreset). Without user code a call refuses before it
+        changes anything, and nothing is saved."""
+        saved = (self._pipeline.checkpoint(), self._cycles.copy()) if self._guarded else None
+        try:
+            yield
+        except BaseException:
+            if saved is not None:
+                self._pipeline.restore(saved[0])
+                self._cycles[:] = saved[1]
+            if generators is not None:
+                self._np_random, self._np_random_seed, rngs = generators
+                self._rngs[:] = rngs
+            raise
+        if saved is not None:
+            self.sim.release()
 
     def step(
         self, actions: np.ndarray, diagnostics: bool | None = None
@@ -127,12 +155,20 @@ class FormationVectorEnv(VectorEnv):
         action = self._validate(actions)
         if diagnostics is None:
             diagnostics = self.cfg.diagnostics
-        outputs = self._pipeline.step(action, self._rngs, diagnostics)
-        if outputs is None:  # an action is not finite (and nothing changed)
-            bad = ~np.isfinite(action).all(axis=-1)
-            env, vessel = np.argwhere(bad)[0]
-            got = action[env, vessel].tolist()
-            raise ValueError(f"actions must be finite: env {env}, agent usv_{vessel} got {got}")
+        with self._undone_on_error():
+            outputs = self._pipeline.step(action, self._rngs, diagnostics)
+            if outputs is None:  # an action is not finite (and nothing changed)
+                bad = ~np.isfinite(action).all(axis=-1)
+                env, vessel = np.argwhere(bad)[0]
+                got = action[env, vessel].tolist()
+                raise ValueError(f"actions must be finite: env {env}, agent usv_{vessel} got {got}")
+            obs, rewards, terminated, truncated, infos = self._finish_step(outputs, diagnostics)
+        self._obs = obs
+        return obs.copy(), rewards, terminated, truncated, infos
+
+    def _finish_step(self, outputs: tuple, diagnostics: bool) -> tuple:
+        """The step's results from the pipeline's outputs, with the sub-envs that ended reset
+        (their final observations and infos in ``final_obs`` and ``final_info``)."""
         obs, terms, reason, vessel = outputs
         obs = obs.copy()
         self._cycles += 1
@@ -152,8 +188,7 @@ class FormationVectorEnv(VectorEnv):
             self._reset_envs(envs)
             fresh = self._pipeline.observe()
             obs[envs] = fresh[envs]
-        self._obs = obs
-        return obs.copy(), rewards, terminated, truncated, infos
+        return obs, rewards, terminated, truncated, infos
 
     def reset_envs(self, envs: Sequence[int] | np.ndarray) -> np.ndarray:
         """Reset sub-envs ``envs`` now, each continuing its generator (as after an episode
@@ -165,8 +200,10 @@ class FormationVectorEnv(VectorEnv):
             raise ValueError(
                 f"sub-env indices must be in [0, {self.num_envs}), got {envs.tolist()}"
             )
-        self._reset_envs(envs)
-        self._obs[envs] = self._pipeline.observe()[envs]
+        with self._undone_on_error():
+            self._reset_envs(envs)
+            fresh = self._pipeline.observe()[envs]
+        self._obs[envs] = fresh
         return self._obs.copy()
 
     def close_extras(self, **kwargs: Any) -> None:

@@ -259,5 +259,13 @@ class CustomTerms:
                 raise ValueError(
                     f"reward term {term.name!r} returned shape {value.shape}, expected {(b, n)}"
                 )
-            self.values[..., j] = term.weight * value
+            weighted = term.weight * value
+            if not np.all(np.isfinite(weighted)):
+                env, agent = np.argwhere(~np.isfinite(weighted))[0]
+                raise ValueError(
+                    f"reward term {term.name!r} returned {value[env, agent]} for sub-env "
+                    f"{env}, usv_{agent} (weighted: {weighted[env, agent]}): rewards must be "
+                    "finite"
+                )
+            self.values[..., j] = weighted
             terms[..., -1] += self.values[..., j]
