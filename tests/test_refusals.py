@@ -131,3 +131,65 @@ def test_a_failing_custom_term_in_a_vector_step_changes_nothing():
     a, b = venv.step(action), twin.step(action)
     for x, y in zip(a[:4], b[:4], strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+class _Returns(usv_envs.Scenario):
+    """The default scenario, but ``method`` returns ``value``."""
+
+    def __init__(self, method: str, value) -> None:
+        self.method, self.value = method, value
+
+    def __getattribute__(self, name):
+        if name != "method" and name == object.__getattribute__(self, "method"):
+            value = object.__getattribute__(self, "value")
+            return lambda *args: value
+        return object.__getattribute__(self, name)
+
+
+BAD_AT_CONSTRUCTION = [
+    ("path", "paper", "must return a Path"),
+    ("max_segments", 10**9, "integer in \\[1, 10000\\]"),
+    ("max_segments", 0, "integer in"),
+    ("max_segments", 2.5, "integer in"),
+    ("offset_frame", "sky", "must return one of"),
+    ("episode_time", 0.0, "number of seconds"),
+    ("episode_time", -5.0, "number of seconds"),
+    ("episode_time", float("nan"), "number of seconds"),
+    ("episode_time", float("inf"), "number of seconds"),
+    ("episode_time", "long", "number of seconds"),
+    ("tightest_radius", float("nan"), "radius > 0"),
+    ("formation", [(0.0, 0.0)], "must return 3 offsets"),
+    ("formation", [(0.0, float("nan"))] * 3, "finite offsets"),
+    ("formation", "abreast", "must return 3 offsets"),
+]
+
+
+@pytest.mark.parametrize(("method", "value", "match"), BAD_AT_CONSTRUCTION)
+def test_bad_scenario_outputs_at_construction_are_named(method, value, match):
+    with pytest.raises(usv_envs.ConfigError, match=f"_Returns.{method} .*{match}"):
+        formation_v0.parallel_env(scenario=_Returns(method, value))
+    with pytest.raises(usv_envs.ConfigError, match=f"_Returns.{method} .*{match}"):
+        usv_envs.FormationVectorEnv(2, scenario=_Returns(method, value))
+
+
+BAD_AT_RESET = [
+    ("reset_path", [(0.0, 0.0), (500.0, 0.0)], "must return a Path or None"),
+    ("initial_path_parameters", np.zeros(2), "has shape \\(2,\\)"),
+    ("initial_path_parameters", np.full(3, np.nan), "must be finite"),
+    ("initial_path_parameters", "start", "must be None or numbers"),
+]
+
+
+@pytest.mark.parametrize(("method", "value", "match"), BAD_AT_RESET)
+def test_bad_scenario_outputs_at_reset_are_named_and_change_nothing(method, value, match):
+    venv = usv_envs.FormationVectorEnv(2, scenario=_Returns(method, value))
+    buf = venv.sim.state.buf.copy()
+    with pytest.raises(usv_envs.ConfigError, match=f"_Returns.{method} for sub-env 0 .*{match}"):
+        venv.reset(seed=0)
+    np.testing.assert_array_equal(venv.sim.state.buf, buf)
+
+
+def test_a_batch_of_paths_that_cannot_fit_is_refused():
+    scenario = _Returns("max_segments", 10_000)
+    with pytest.raises(usv_envs.ConfigError, match="num_envs x the scenario's max_segments"):
+        usv_envs.FormationVectorEnv(4096, scenario=scenario)

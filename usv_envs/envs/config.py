@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from usv_envs.config_checks import Checker, ConfigError, plain, short_repr
-from usv_envs.envs.setup import scenario_of
+from usv_envs.envs.setup import scenario_episode_time, scenario_frame, scenario_of
 from usv_envs.model.conditions import CONDITION_ARGUMENTS, argument_conditions, at_defaults
 from usv_envs.model.params import (
     DAMPING_FACTOR,
@@ -127,7 +127,7 @@ class EnvConfig:
     def frame(self) -> str:
         if self.offset_frame is not None:
             return self.offset_frame
-        return self.scenario_object.offset_frame(self)
+        return scenario_frame(self)
 
     @property
     def steps_per_action(self) -> int:
@@ -151,7 +151,7 @@ class EnvConfig:
     def horizon(self) -> float:
         if self.episode_time is not None:
             return self.episode_time
-        return self.scenario_object.episode_time(self)
+        return scenario_episode_time(self)
 
     @functools.cached_property
     def scenario_object(self) -> Scenario:

@@ -14,7 +14,7 @@ from pettingzoo import ParallelEnv
 from usv_envs.core.sim import FormationSim
 from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.inputs import checked_seed, real_action_array
-from usv_envs.envs.setup import reset_envs, sim_config
+from usv_envs.envs.setup import reset_envs, scenario_max_segments, sim_config
 from usv_envs.envs.step import StepPipeline
 from usv_envs.terms.features import OBS_LIMIT, Features
 
@@ -139,7 +139,7 @@ class FormationParallelEnv(ParallelEnv):
         self.render_mode = cfg.render_mode
         self.max_cycles = cfg.cycles
         self._sim_config = sim_config(cfg)
-        segments = cfg.scenario_object.max_segments(cfg)
+        segments = scenario_max_segments(cfg)
         self.sim = FormationSim(self._sim_config, n_envs=1, max_segments=segments)
         self.features = Features(cfg, n_envs=1, backend=cfg.backend)
         self.observation_names = self.features.names

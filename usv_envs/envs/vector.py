@@ -15,12 +15,13 @@ from gymnasium.vector.utils import batch_space
 from usv_envs.core.sim import FormationSim
 from usv_envs.envs.config import ConfigError, EnvConfig
 from usv_envs.envs.inputs import checked_seeds, real_action_array
-from usv_envs.envs.setup import reset_envs, sim_config
+from usv_envs.envs.setup import reset_envs, scenario_max_segments, sim_config
 from usv_envs.envs.step import StepPipeline
 from usv_envs.terms.features import OBS_LIMIT, TERMINATION_REASONS, Features
 
 MAX_ENVS = 1 << 20  # sub-envs
 MAX_VESSELS = 1 << 22  # vessels in all sub-envs together (about 2 kB of state each)
+MAX_PATH_ROWS = 1 << 24  # path segments in all sub-envs' tables together (64 B each)
 
 
 class FormationVectorEnv(VectorEnv):
@@ -70,7 +71,12 @@ class FormationVectorEnv(VectorEnv):
         self.n_vessels = cfg.n_vessels
         self.max_cycles = cfg.cycles
         self._sim_config = sim_config(cfg)
-        segments = cfg.scenario_object.max_segments(cfg)
+        segments = scenario_max_segments(cfg)
+        rows = num_envs * max(self._sim_config.path.n_segments, segments or 0)
+        if rows > MAX_PATH_ROWS:
+            raise ConfigError(
+                f"num_envs x the scenario's max_segments must be <= {MAX_PATH_ROWS}, got {rows}"
+            )
         self.sim = FormationSim(
             self._sim_config, n_envs=num_envs, max_segments=segments, num_threads=cfg.num_threads
         )
