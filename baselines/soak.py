@@ -40,9 +40,13 @@ def soak(
         obs, rew, term, trunc, info = venv.step(actions)
         bad_obs += int(np.count_nonzero(~np.isfinite(obs)))
         bad_rew += int(np.count_nonzero(~np.isfinite(rew)))
-        if info["_final"].any():
-            bad_obs += int(np.count_nonzero(~np.isfinite(info["final_obs"])))
-        codes = info["termination_reason"][term]
+        ended = term | trunc
+        if ended.any():
+            last = np.stack(list(info["final_obs"][ended]))
+            bad_obs += int(np.count_nonzero(~np.isfinite(last)))
+            codes = info["final_info"]["termination_reason"][term]
+        else:
+            codes = np.zeros(0, np.int64)
         unexplained += int(np.count_nonzero(codes == 0))
         for code in codes[codes > 0]:
             reasons[TERMINATION_REASONS[int(code)]] += 1

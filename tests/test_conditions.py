@@ -163,7 +163,7 @@ def test_a_vector_sub_env_with_drawn_conditions_equals_the_single_env():
         ended = infos.get("final_obs", obs)  # the last step's observation is the new episode's
         np.testing.assert_array_equal(np.stack(list(s_obs.values())), ended[0])
         np.testing.assert_array_equal(np.array(list(s_rewards.values())), rewards[0])
-    assert not single.agents and infos["_final"].all()
+    assert not single.agents and infos["_final_obs"].all()
 
 
 class BadConditions(Scenario):

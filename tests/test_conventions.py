@@ -65,7 +65,9 @@ def test_vector_env_codes_match_the_parallel_env():
     par.reset(seed=0)
     *_, vinfo = vec.step(np.zeros((2, 3, 2)))
     *_, pinfo = par.step({a: np.zeros(2) for a in par.agents})
-    assert vinfo["termination_reason"].dtype == np.int64
-    assert vinfo["termination_reason"][0] == pinfo["usv_0"]["termination_reason"]
-    assert vinfo["terminated_by"][0] == pinfo["usv_0"]["terminated_by"]
-    assert termination_reason(vinfo["termination_reason"][0]) == "corridor"
+    final = vinfo["final_info"]  # the ended episodes' (the top level has the new ones')
+    assert final["termination_reason"].dtype == np.int64
+    assert final["termination_reason"][0] == pinfo["usv_0"]["termination_reason"]
+    assert final["terminated_by"][0] == pinfo["usv_0"]["terminated_by"]
+    assert termination_reason(final["termination_reason"][0]) == "corridor"
+    assert vinfo["termination_reason"][0] == 0 and vinfo["terminated_by"][0] == -1

@@ -245,11 +245,15 @@ def test_both_backends_end_episodes_on_termination_terms(diagnostics):
         np.testing.assert_allclose(r1, r2, rtol=1e-12, atol=1e-12)
         np.testing.assert_array_equal(t1, t2)
         np.testing.assert_array_equal(i1["termination_reason"], i2["termination_reason"])
-        if t1.any():
-            assert (i1["termination_reason"][t1] == len(TERMINATION_REASONS)).all()
-            assert (i1["terminated_by"][t1] == 2).all()
+        if t1.any():  # the ended episodes' last infos (the top level has the new episodes')
+            final = i1["final_info"]
+            np.testing.assert_array_equal(
+                final["termination_reason"], i2["final_info"]["termination_reason"]
+            )
+            assert (final["termination_reason"][t1] == len(TERMINATION_REASONS)).all()
+            assert (final["terminated_by"][t1] == 2).all()
             if diagnostics:
-                np.testing.assert_array_equal(i1["reward_alive"][t1], 0.0)
+                np.testing.assert_array_equal(final["reward_alive"][t1], 0.0)
         ended += int(t1.sum())
     assert ended == 3
 
@@ -319,7 +323,8 @@ def test_a_scenario_brings_its_own_terms_to_every_env_kind():
     # The starts scatter by up to 30 m: the 1 m off-track condition ends the first step.
     *_, terminations, _, infos = venv.step(np.zeros((2, 3, 2)))
     assert terminations.all()
-    assert [venv.termination_reasons[c] for c in infos["termination_reason"]] == ["off_track"] * 2
+    codes = infos["final_info"]["termination_reason"]
+    assert [venv.termination_reasons[c] for c in codes] == ["off_track"] * 2
 
 
 def _speed_over_ten_of(env):

@@ -173,7 +173,7 @@ def test_infos_have_the_same_keys_after_reset_and_step(diagnostics):
     venv = usv_envs.FormationVectorEnv(2, scenario="random", diagnostics=diagnostics)
     _, reset_vinfos = venv.reset(seed=0)
     *_, step_vinfos = venv.step(np.zeros((2, 3, 2)))
-    assert reset_vinfos.keys() == step_vinfos.keys() - {"_final"}
+    assert reset_vinfos.keys() == step_vinfos.keys()
     for env_id in sorted(usv_envs.ENV_IDS):
         genv = gymnasium.make(f"usv_envs/{env_id}", diagnostics=diagnostics)
         _, reset_info = genv.reset(seed=0)

@@ -231,8 +231,9 @@ def test_diagnostics_off_changes_only_the_infos(mode):
             assert x.keys() == y.keys()
             for agent in x:
                 np.testing.assert_array_equal(x[agent], y[agent])
+        last = {"formation_error"} if not lean.agents else set()  # an episode's last step
         for agent, info in out_lean[4].items():
-            assert info.keys() == {"termination_reason", "terminated_by"}
+            assert info.keys() == {"termination_reason", "terminated_by", *last}
             for key, value in info.items():
                 assert value == out_full[4][agent][key]
             reasons.add(info["termination_reason"])

@@ -73,6 +73,26 @@ def test_partial_reset_of_a_running_sub_env():
     assert reset["state"][0, -1] == 0.0 and reset["state"][1, -1] > 0.0
 
 
+def test_a_reset_restarts_a_sub_env_stepped_past_its_autoreset():
+    """A sub-env that ended (and restarted, in the vector env) and was then stepped on
+    without a reset is mid-episode: a reset() restarts it, and its next episode lasts
+    max_cycles steps, as a fresh env's does."""
+    env = FormationTorchRLEnv(1, scenario="random", max_cycles=3)
+    env.set_seed(0)
+    td = env.reset()
+    action = td.clone().set(("agents", "action"), torch.zeros(1, 3, 2))
+    for _ in range(3):  # the third step truncates; the vector env restarts the sub-env
+        td = env.step(action)
+    assert td["next", "truncated"].all()
+    td = env.step(action)  # stepped on without a reset: one step into the next episode
+    assert not td["next", "done"].any()
+    env.reset()
+    assert env.vector_env._cycles[0] == 0
+    for step in range(3):
+        td = env.step(action)
+        assert td["next", "truncated"].all() == (step == 2), step
+
+
 def test_missing_torchrl_is_one_clear_import_error(monkeypatch):
     for name in ("torchrl", "torchrl.data", "torchrl.envs"):
         monkeypatch.setitem(sys.modules, name, None)  # as if not installed

@@ -195,7 +195,19 @@ def _assert_same_infos(a: dict, b: dict) -> None:
         if isinstance(a[key], dict):  # final_info
             _assert_same_infos(a[key], b[key])
         else:
-            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+            _assert_same(a[key], b[key], key)
+
+
+def _assert_same(x, y, key: str = "") -> None:
+    """Equal arrays, or equal object arrays of arrays and None (final_obs)."""
+    if isinstance(x, np.ndarray) and x.dtype == np.dtype(object):
+        assert x.shape == y.shape, key
+        for u, v in zip(x, y, strict=True):
+            assert (u is None) == (v is None), key
+            if u is not None:
+                np.testing.assert_array_equal(u, v, err_msg=key)
+    else:
+        np.testing.assert_array_equal(x, y, err_msg=key)
 
 
 def test_threaded_refill_keeps_a_shared_generator_on_one_thread():
@@ -255,13 +267,14 @@ def test_step_without_diagnostics_returns_the_same_arrays_and_final_entries(by_c
         for x, y in zip(out_full[:4], out_lean[:4], strict=True):
             np.testing.assert_array_equal(x, y)
         info, short = out_full[4], out_lean[4]
-        assert set(short) >= {"termination_reason", "terminated_by", "_final"}
+        assert set(short) >= {"termination_reason", "terminated_by", "_termination_reason"}
         assert "cross_track_error" not in short
-        for key in ("termination_reason", "terminated_by", "_final"):
+        for key in ("termination_reason", "terminated_by", "_termination_reason"):
             np.testing.assert_array_equal(info[key], short[key])
-        if info["_final"].any():
+        if "final_obs" in info:
             ended += 1
-            np.testing.assert_array_equal(info["final_obs"], short["final_obs"])
+            np.testing.assert_array_equal(info["_final_obs"], short["_final_obs"])
+            _assert_same(info["final_obs"], short["final_obs"])
             for key in ("termination_reason", "terminated_by", "formation_error"):
                 np.testing.assert_array_equal(info["final_info"][key], short["final_info"][key])
     assert ended == 2
@@ -274,7 +287,7 @@ def _info_equal(a, b):
         if isinstance(a[key], dict):
             _info_equal(a[key], b[key])
         else:
-            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+            _assert_same(a[key], b[key], key)
 
 
 @CONDITIONS

@@ -65,13 +65,14 @@ class SharedPolicyVecEnv(VecEnv):
         dones = np.repeat(done_env, n)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for b in np.flatnonzero(done_env):
-            reason = TERMINATION_REASONS[int(info["termination_reason"][b])]
+            final = info["final_info"]
+            reason = TERMINATION_REASONS[int(final["termination_reason"][b])]
             for i in range(n):
                 row = infos[b * n + i]
-                row["terminal_observation"] = info["final_obs"][b, i]
+                row["terminal_observation"] = info["final_obs"][b][i]
                 row["TimeLimit.truncated"] = bool(truncated[b])
                 row["termination_reason"] = reason
-                row["formation_error"] = float(info["final_info"]["formation_error"][b, i])
+                row["formation_error"] = float(final["formation_error"][b, i])
         return flat_obs, rewards.reshape(-1).astype(np.float32), dones, infos
 
     def close(self) -> None:

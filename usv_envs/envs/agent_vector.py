@@ -19,10 +19,11 @@ class AgentVectorEnv(VectorEnv):
     Sub-env ``f * n_vessels + i`` is vessel ``i`` of formation ``f``: its observation is that
     vessel's (``Box(-10, 10, (obs_dim,))``), its action the vessel's (``Box(-1, 1, (2,))``),
     its reward the vessel's reward. A formation's vessels terminate and truncate together, and
-    reset together in the step that ends them (``AutoresetMode.SAME_STEP``): then
-    ``infos["final_obs"]`` holds each ended sub-env's last observation and
-    ``infos["final_info"]`` its last info, where ``infos["_final"]`` is True. Info arrays
-    have one row per sub-env (a formation's ``time`` repeated for its vessels).
+    reset together in the step that ends them (``AutoresetMode.SAME_STEP``, as Gymnasium's
+    own vector envs: the top-level infos are the new episode's, ``infos["final_obs"]`` (an
+    object array) holds each ended sub-env's last observation and ``infos["final_info"]``
+    its last info, masked by ``infos["_final_obs"]`` and ``infos["_final_info"]``). Info
+    arrays have one row per sub-env (a formation's ``time`` repeated for its vessels).
 
     With one reward per sub-env, Gymnasium's per-sub-env vector wrappers (episode statistics,
     reward normalisation, action wrappers) apply; its observation wrappers accept next-step
@@ -87,6 +88,13 @@ class AgentVectorEnv(VectorEnv):
         for key, value in infos.items():
             if isinstance(value, dict):  # final_info
                 out[key] = self._per_vessel(value)
+            elif value.dtype == object:  # final_obs: each ended formation's (n, obs_dim)
+                rows = np.full(b * n, None, dtype=object)
+                for f, last in enumerate(value):
+                    if last is not None:
+                        for i in range(n):
+                            rows[f * n + i] = last[i]
+                out[key] = rows
             elif value.shape[:2] == (b, n):
                 out[key] = value.reshape(b * n, *value.shape[2:])
             else:  # one entry per formation: repeated for its vessels

@@ -108,8 +108,8 @@ class FormationParallelEnv(ParallelEnv):
     ``disturbance``, ``disturbance_estimate``, ``external_disturbance`` and ``position``
     (with conditions also ``tau_commanded``, ``current`` and ``actuator_effectiveness``),
     and ``termination_reason`` and ``terminated_by``. With ``diagnostics=False`` only the
-    last two: a training loop that logs nothing else saves the cost of gathering the rest
-    (about 40 % of a step).
+    last two (and on an episode's last step ``formation_error``): a training loop that logs
+    nothing else saves the cost of gathering the rest (about 40 % of a step).
 
     ## Arguments
 
@@ -267,6 +267,9 @@ class FormationParallelEnv(ParallelEnv):
             infos = self._infos(code, self._vessel.item())
         else:
             infos = self._lean_infos(code)
+            if terminated or truncated:  # the episode's last step: its formation error too
+                for agent, error in zip(agents, self.sim.formation_error[0]):
+                    infos[agent]["formation_error"] = error
         # Copies of the all-False / all-True templates (a dict copy costs a quarter of a
         # fromkeys; live agents = possible agents while stepping).
         flags = self._flag_dicts

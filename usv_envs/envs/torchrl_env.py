@@ -129,10 +129,15 @@ class FormationTorchRLEnv(EnvBase):
         actions = action.detach().cpu().numpy()
         obs, rewards, terminated, truncated, infos = self.vector_env.step(actions)
         self._cycles += 1
-        done = infos["_final"]
+        # Every sub-env has moved on: one reset (by the vector env) when it ended before
+        # this step is past, and a reset() now restarts it.
+        self._reset_pending[:] = False
+        done = terminated | truncated
         last_obs = obs
         if done.any():
-            last_obs = infos["final_obs"]
+            last_obs = obs.copy()
+            for b in np.flatnonzero(done).tolist():
+                last_obs[b] = infos["final_obs"][b]
             self._reset_pending |= done
         self._next_obs = obs
         out = self._output(last_obs, rewards, terminated[:, None], truncated[:, None])

@@ -44,10 +44,14 @@ class FormationVectorEnv(VectorEnv):
     returns ``obs`` (num_envs, n_vessels, obs_dim) float32, ``rewards`` (num_envs, n_vessels),
     ``terminations`` and ``truncations`` (num_envs,) and ``infos``: a dict of batched arrays
     (the per-agent info of the formation env, one array per key; ``termination_reason`` as
-    an int code into ``TERMINATION_REASONS``). Finished sub-envs reset automatically; their
-    last observation and info are in ``infos["final_obs"]`` and ``infos["final_info"]``
-    (rows valid where ``infos["_final"]`` is True). Bad actions raise ``ValueError`` and change
-    nothing.
+    an int code into ``TERMINATION_REASONS``), each key ``k`` with Gymnasium's mask ``_k``.
+    Finished sub-envs reset in the same step, as Gymnasium's own vector envs do it
+    (``AutoresetMode.SAME_STEP``): their rows of ``obs`` and of the top-level infos are the
+    new episode's, and the ended episode's last observation and infos are in
+    ``infos["final_obs"]`` (an object array: the sub-env's (n_vessels, obs_dim) observation,
+    None where no episode ended) and ``infos["final_info"]`` (its arrays zero where no
+    episode ended), masked by ``infos["_final_obs"]`` and ``infos["_final_info"]``. Bad
+    actions raise ``ValueError`` and change nothing.
     """
 
     metadata = {"name": "usv_formation_vector_v0", "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -100,6 +104,8 @@ class FormationVectorEnv(VectorEnv):
         # that raises is undone (checkpoint and restore).
         self._guarded = self.features.has_custom or cfg.user_scenario
         self._cycles = np.zeros(b, dtype=np.int64)
+        self._all = np.ones(b, dtype=bool)  # the info masks of a key every sub-env has
+        self._all.flags.writeable = False
         self._obs = np.zeros((b, n, self.obs_dim), np.float32)
         self._rngs: list[np.random.Generator | None] = [None] * b
 
@@ -120,8 +126,10 @@ class FormationVectorEnv(VectorEnv):
         self._obs = obs
         no_reason = np.zeros(self.num_envs, np.int64)
         if not self.cfg.diagnostics:
-            return self._obs.copy(), self._lean_infos(no_reason, np.full(self.num_envs, -1))
-        return self._obs.copy(), self._infos(no_reason, after_step=False)
+            infos = self._lean_infos(no_reason, np.full(self.num_envs, -1))
+        else:
+            infos = self._infos(no_reason, after_step=False)
+        return self._obs.copy(), _masked(infos, self._all)
 
     @contextlib.contextmanager
     def _undone_on_error(self, generators: tuple | None = None) -> Iterator[None]:
@@ -151,10 +159,10 @@ class FormationVectorEnv(VectorEnv):
 
         ``diagnostics=False`` (default: the constructor's ``diagnostics``, True) leaves out
         the per-step diagnostic arrays (errors, reward terms, forces): ``infos`` then holds
-        ``termination_reason``, ``terminated_by`` and ``_final``, and where a sub-env ended,
-        ``final_obs`` and a ``final_info`` with those two keys and ``formation_error``. The
-        arrays returned are the same. Training loops that read nothing else (the SB3 bridge)
-        save the cost of gathering them.
+        ``termination_reason`` and ``terminated_by`` (with their masks), and where a sub-env
+        ended, ``final_obs`` and a ``final_info`` with those two keys and
+        ``formation_error``. The arrays returned are the same. Training loops that read
+        nothing else (the SB3 bridge) save the cost of gathering them.
         """
         if self._rngs[0] is None:
             raise RuntimeError("call reset() before step()")
@@ -174,7 +182,11 @@ class FormationVectorEnv(VectorEnv):
 
     def _finish_step(self, outputs: tuple, diagnostics: bool) -> tuple:
         """The step's results from the pipeline's outputs, with the sub-envs that ended reset
-        (their final observations and infos in ``final_obs`` and ``final_info``)."""
+        in the same step, as Gymnasium's own vector envs do it (``AutoresetMode.SAME_STEP``):
+        their rows of the observations and the top-level infos are the new episode's (its
+        reset infos), the ended episode's last observation and infos are in ``final_obs``
+        (an object array, None where no episode ended) and ``final_info`` (its arrays zero
+        where no episode ended), and every info key ``k`` has its mask ``_k``."""
         obs, terms, reason, vessel = outputs
         obs = obs.copy()
         self._cycles += 1
@@ -183,17 +195,27 @@ class FormationVectorEnv(VectorEnv):
         truncated = ~terminated & (self._cycles >= self.max_cycles)
         infos = self._infos(reason, vessel) if diagnostics else self._lean_infos(reason, vessel)
         done = terminated | truncated
-        infos["_final"] = done
-        if done.any():
-            infos["final_obs"] = obs.copy()
-            # The info arrays are fresh (views of this step's copies): no second copy needed.
-            infos["final_info"] = {k: v for k, v in infos.items() if k != "_final"}
-            if not diagnostics:
-                infos["final_info"]["formation_error"] = self.sim.formation_error
-            envs = np.flatnonzero(done)
-            self._reset_envs(envs)
-            fresh = self._pipeline.observe()
-            obs[envs] = fresh[envs]
+        if not done.any():
+            return obs, rewards, terminated, truncated, _masked(infos, self._all)
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        envs = np.flatnonzero(done)
+        for b in envs.tolist():
+            final_obs[b] = obs[b].copy()
+        if not diagnostics:
+            infos["formation_error"] = self.sim.formation_error
+        final_info = _masked({k: _where(done, v) for k, v in infos.items()}, done)
+        self._reset_envs(envs)
+        obs[envs] = self._pipeline.observe()[envs]
+        no_reason = np.zeros(self.num_envs, np.int64)
+        if diagnostics:
+            fresh = self._infos(no_reason, after_step=False)
+        else:
+            fresh = self._lean_infos(no_reason, np.full(self.num_envs, -1))
+            del infos["formation_error"]
+        for key, value in infos.items():
+            value[envs] = fresh[key][envs]
+        infos = _masked(infos, self._all)
+        infos.update(final_obs=final_obs, _final_obs=done, final_info=final_info, _final_info=done)
         return obs, rewards, terminated, truncated, infos
 
     def reset_envs(self, envs: Sequence[int] | np.ndarray) -> np.ndarray:
@@ -244,6 +266,17 @@ class FormationVectorEnv(VectorEnv):
         infos["termination_reason"] = reason.copy()
         infos["terminated_by"] = np.full(self.num_envs, -1) if vessel is None else vessel.copy()
         return infos
+
+
+def _where(mask: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """``value``'s rows where ``mask`` (num_envs,) is True, zeros elsewhere."""
+    return np.where(mask.reshape(-1, *([1] * (value.ndim - 1))), value, 0).astype(value.dtype)
+
+
+def _masked(infos: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    """``infos`` with Gymnasium's mask ``_k`` beside each key ``k``: the sub-envs whose info
+    has the key."""
+    return {**infos, **{f"_{key}": mask for key in infos}}
 
 
 __all__ = ["TERMINATION_REASONS", "FormationVectorEnv"]
