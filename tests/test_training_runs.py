@@ -302,3 +302,70 @@ def test_an_interrupted_run_leaves_a_resumable_directory(tmp_path, signals):
     )
     assert resumed.returncode == 0, resumed.stderr
     assert np.isfinite(PPO.load(out / "model.zip", device="cpu").num_timesteps)
+
+
+def test_two_runs_started_at_once_on_one_out_never_share_it(tmp_path):
+    """Two ``usv-envs train`` on one empty --out started together: one trains, the other
+    exits 2 in one line, and the run's files are the winner's alone."""
+    out = tmp_path / "run"
+    config = _config(tmp_path)
+    argv = [sys.executable, "-m", "training.cli", "train", "--config", str(config),
+            "--total-timesteps", "200", "--out", str(out), "--eval-freq", "10000",
+            "--no-progress"]  # fmt: skip
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    procs = [
+        subprocess.Popen(
+            [*argv, "--seed", str(seed)],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for seed in (1, 2)
+    ]
+    results = [(p.wait(timeout=600), *p.communicate()) for p in procs]
+    codes = sorted(code for code, _, _ in results)
+    assert codes == [0, 2], results
+    winner = next(k for k, (code, _, _) in enumerate(results) if code == 0)
+    loser_err = results[1 - winner][2].strip().splitlines()
+    assert len(loser_err) == 1 and "another run" in loser_err[0], loser_err
+    import yaml
+
+    assert yaml.safe_load((out / "config.yaml").read_text())["seed"] == winner + 1
+    assert (out / "command.txt").read_text().count("usv-envs train") == 1
+    assert not (out / ".claim").exists()  # released at the end
+
+
+def test_a_live_claim_refuses_a_run_and_a_stale_one_is_taken(cli, tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / ".claim").write_text(f"{os.getpid()} {__import__('socket').gethostname()}\n")
+    line = _one_line_error(_train(cli, tmp_path, out))
+    assert "being written by another run (pid" in line
+    assert sorted(p.name for p in out.iterdir()) == [".claim"]
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (out / ".claim").write_text(f"{dead.pid} {__import__('socket').gethostname()}\n")
+    proc = _train(cli, tmp_path, out)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "model.zip").is_file() and not (out / ".claim").exists()
+
+
+def test_a_run_that_fails_before_training_leaves_nothing(tmp_path):
+    """What a new run wrote before it failed is removed (the directory too, if the run made
+    it), so that the same command is accepted again; a run that trained is kept."""
+    from training.run_files import run_dir
+
+    out = tmp_path / "runs" / "new"
+    with pytest.raises(RuntimeError), run_dir(out):
+        (out / "config.yaml").write_text("seed: 1\n")
+        (out / "command.txt").write_text("usv-envs train\n")
+        raise RuntimeError("the framework refused the settings")
+    assert not out.exists()
+    with run_dir(out):  # the retry is accepted
+        (out / "config.yaml").write_text("seed: 1\n")
+    out2 = tmp_path / "kept"
+    with pytest.raises(KeyboardInterrupt), run_dir(out2):
+        (out2 / "model.zip").write_bytes(b"trained")
+        raise KeyboardInterrupt
+    assert (out2 / "model.zip").is_file() and not (out2 / ".claim").exists()

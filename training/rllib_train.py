@@ -25,7 +25,7 @@ from typing import Any
 from training.configs_io import ConfigFileError
 from training.run_files import (
     interruptible,
-    prepare_new_run_dir,
+    run_dir,
     save_yaml,
     saving,
     signals_held,
@@ -37,10 +37,15 @@ POLICY = "shared"  # every vessel maps to one module: parameter sharing
 
 def train_rllib(args: argparse.Namespace, run_cfg: dict[str, Any]) -> FsPath:
     """Train until ``args.total_timesteps`` vessel-steps; returns the run directory."""
+    out = args.out or FsPath("runs") / f"rllib_ppo_{args.action_mode}_{args.seed}"
+    with run_dir(out, args.overwrite):
+        return _train_in(args, out, run_cfg)
+
+
+def _train_in(args: argparse.Namespace, out: FsPath, run_cfg: dict[str, Any]) -> FsPath:
+    """:func:`train_rllib` in the claimed run directory ``out``."""
     import ray
 
-    out = args.out or FsPath("runs") / f"rllib_ppo_{args.action_mode}_{args.seed}"
-    prepare_new_run_dir(out, args.overwrite)
     run_cfg = {**run_cfg, "framework": "rllib", "num_env_runners": args.num_env_runners}
     save_yaml(out / "config.yaml", run_cfg)
     command = shlex.join(["usv-envs", "train", *sys.argv[2:]]) + "\n"

@@ -12,6 +12,7 @@ import contextlib
 import os
 import shutil
 import signal
+import socket
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path as FsPath
@@ -114,12 +115,66 @@ def _in_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def prepare_new_run_dir(out: FsPath, overwrite: bool) -> None:
-    """Make ``out`` ready for a new run: refuse a file, a non-empty directory (unless
-    ``overwrite`` and it holds a run, which is then removed) and an unwritable place."""
+CLAIM = ".claim"  # "pid host" of the process that writes a run directory
+TRAINED = ("model.zip", "checkpoints", "checkpoint", "train_log.yaml")  # a run has trained
+
+
+def _claim(out: FsPath) -> FsPath:
+    """Create ``out/.claim`` for this process, atomically; refuse (ConfigFileError) while
+    another live process holds it. A claim whose process is gone (on this host) is taken."""
+    claim = out / CLAIM
+    me = f"{os.getpid()} {socket.gethostname()}"
+    for _ in range(2):
+        try:
+            fd = os.open(claim, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            holder = _holder(claim)
+            if holder is not None:
+                raise ConfigFileError(
+                    f"--out {out} is being written by another run ({holder}): wait for it "
+                    "to end, or pass another --out"
+                ) from None
+            claim.unlink(missing_ok=True)  # its process is gone: a stale claim
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(me + "\n")
+        return claim
+    raise ConfigFileError(f"--out {out}: cannot claim it (another run claims it at once)")
+
+
+def _holder(claim: FsPath) -> str | None:
+    """Who holds ``claim`` ("pid N on host"), or None if its process has ended."""
+    try:
+        pid_text, host = [*claim.read_text().split(), "", ""][:2]
+        pid = int(pid_text)
+    except (OSError, ValueError):
+        return "an unreadable claim"  # being written, or damaged: leave it
+    if host != socket.gethostname():
+        return f"pid {pid} on {host}"
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except PermissionError:
+        pass  # alive, another user's
+    return f"pid {pid}"
+
+
+@contextlib.contextmanager
+def run_dir(out: FsPath, overwrite: bool = False, resume: bool = False) -> Iterator[FsPath]:
+    """``out``, claimed for this process while the body runs (two processes never write
+    one run: the second is refused in one line) and released at the end.
+
+    A new run (``resume`` False) needs ``out`` to be missing or empty, or ``overwrite`` and a
+    run there, which is then replaced. If the body fails before the run trained (no model,
+    checkpoint or training log), what it wrote is removed again, so that a retry of the same
+    command is accepted."""
     if out.exists() and not out.is_dir():
         raise ConfigFileError(f"--out {out} is a file, not a directory")
-    if out.is_dir() and any(out.iterdir()):
+    if (out / CLAIM).exists() and (holder := _holder(out / CLAIM)) is not None:
+        raise ConfigFileError(f"--out {out} is being written by another run ({holder})")
+    existed = out.is_dir()
+    if not resume and existed and any(p.name != CLAIM for p in out.iterdir()):
         if not overwrite:
             raise ConfigFileError(
                 f"--out {out} is not empty (a run is never overwritten: pass --overwrite to "
@@ -127,11 +182,30 @@ def prepare_new_run_dir(out: FsPath, overwrite: bool) -> None:
             )
         if not any((out / name).exists() for name in RUN_MARKERS):
             raise ConfigFileError(f"--out {out} holds files but no run: not replacing it")
-        shutil.rmtree(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigFileError(f"--out {out}: {exc.strerror or exc}") from None
+    claim = _claim(out)
+    try:
+        if not resume:
+            _empty(out, keep=claim)
+        yield out
+    except BaseException:
+        if not resume and not any((out / name).exists() for name in TRAINED):
+            _empty(out, keep=claim)  # nothing trained: leave nothing behind
+            if not existed:
+                claim.unlink(missing_ok=True)
+                out.rmdir()
+        raise
+    finally:
+        claim.unlink(missing_ok=True)
+
+
+def _empty(out: FsPath, keep: FsPath) -> None:
+    for path in out.iterdir():
+        if path != keep:
+            shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
 
 
 def save_yaml(path: FsPath, data: dict[str, Any], append: bool = False) -> None:

@@ -31,7 +31,7 @@ from training.configs_io import (
 )
 from training.run_files import (
     interruptible,
-    prepare_new_run_dir,
+    run_dir,
     save_yaml,
     signals_held,
     write_text_atomically,
@@ -210,9 +210,15 @@ def train(args: argparse.Namespace) -> FsPath:
         from training.rllib_train import train_rllib
 
         return train_rllib(args, _new_run_config(args))
+    out, run_cfg = _open_run(args)
+    with run_dir(out, args.overwrite, resume=args.resume is not None):
+        return _train_in(args, out, run_cfg)
+
+
+def _train_in(args: argparse.Namespace, out: FsPath, run_cfg: dict[str, Any]) -> FsPath:
+    """:func:`train` in the claimed run directory ``out``."""
     from training.callbacks import FiniteGuard, StopOnRequest, learn_guarded, saving_callbacks
 
-    out, run_cfg = _open_run(args)
     algo, seed = run_cfg["algo"], int(run_cfg["seed"])
     train_env, eval_env = make_vec_envs(run_cfg, seed)
     if args.resume is not None:
@@ -268,7 +274,6 @@ def _open_run(args: argparse.Namespace) -> tuple[FsPath, dict[str, Any]]:
         return args.resume, load_run_config(args.resume / "config.yaml", None)
     run_cfg = _new_run_config(args)
     out = args.out or FsPath("runs") / f"{args.algo}_{args.action_mode}_{args.seed}"
-    prepare_new_run_dir(out, args.overwrite)
     return out, run_cfg
 
 
