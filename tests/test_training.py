@@ -97,6 +97,8 @@ def test_cli_smoke_trains(tmp_path, cli, algo, mode):
         (["evaluate", "--policy", "/nonexistent/model.zip"], "model.zip does not exist"),
         (["evaluate", "--policy", "pretrained:nope"], "no pretrained model 'nope'"),
         (["evaluate", "--seeds", "1,x"], "comma-separated integers"),
+        (["evaluate", "--episodes", "1000000000"], "--episodes must be in [1, 100000]"),
+        (["evaluate", "--seeds", ",".join(["1"] * 100_001)], "at most 100000 episodes"),
         (["train", "--learning-rate", "fast"], "'lin_<positive number>'"),
         (["train", "--learning-rate", "-1"], "--learning-rate must be positive"),
     ],

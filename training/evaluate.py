@@ -23,6 +23,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path as FsPath
 from typing import Any
@@ -253,7 +254,10 @@ def markdown_table(name: str, scenario: str, summary: dict[str, Any]) -> str:
     )
 
 
-def parse_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser) -> list[int]:
+MAX_EPISODES = 100_000  # an evaluation's episodes (each a few seconds): more never ends
+
+
+def parse_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser) -> Sequence[int]:
     if args.seeds is not None and args.episodes is not None:
         parser.error("give --seeds or --episodes, not both")
     if args.seeds is not None:
@@ -263,15 +267,17 @@ def parse_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser) -> li
             parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
         if not seeds:
             parser.error("--seeds is empty")
+        if len(seeds) > MAX_EPISODES:
+            parser.error(f"--seeds must list at most {MAX_EPISODES} episodes")
         if min(seeds) < 0:
             parser.error(f"--seeds must be >= 0, got {min(seeds)}")
         return seeds
     k = 1 if args.scenario == "paper" else 8
     if args.episodes is not None:
-        if args.episodes < 1:
-            parser.error("--episodes must be >= 1")
+        if not 1 <= args.episodes <= MAX_EPISODES:
+            parser.error(f"--episodes must be in [1, {MAX_EPISODES}]")
         k = args.episodes
-    return [TEST_SEED_BASE + 1 + i for i in range(k)]
+    return range(TEST_SEED_BASE + 1, TEST_SEED_BASE + 1 + k)  # lazily: nothing built up front
 
 
 def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
