@@ -60,3 +60,5 @@ def test_ippo_and_masac_run(algorithm, tmp_path):
 def test_bad_task_arguments_fail_at_once():
     with pytest.raises(ConfigError, match="frameskip"):
         formation_task(frameskip=4)
+    with pytest.raises(ConfigError, match="do not render"):
+        formation_task(render_mode="rgb_array")  # the batched env would refuse it in a worker

@@ -193,3 +193,9 @@ def test_a_batch_of_paths_that_cannot_fit_is_refused():
     scenario = _Returns("max_segments", 10_000)
     with pytest.raises(usv_envs.ConfigError, match="num_envs x the scenario's max_segments"):
         usv_envs.FormationVectorEnv(4096, scenario=scenario)
+
+
+def test_the_vector_envs_refuse_a_render_mode_before_they_build():
+    for make in (usv_envs.FormationVectorEnv, usv_envs.AgentVectorEnv):
+        with pytest.raises(usv_envs.ConfigError, match="do not render"):
+            make(2, render_mode="rgb_array")

@@ -33,8 +33,8 @@ except ImportError as error:  # pragma: no cover - depends on the installed extr
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
-from usv_envs.envs.config import EnvConfig
 from usv_envs.envs.torchrl_env import GROUP, FormationTorchRLEnv
+from usv_envs.envs.vector import FormationVectorEnv
 
 
 class FormationTask(TaskClass):
@@ -95,5 +95,5 @@ class FormationTask(TaskClass):
 def formation_task(name: str = "formation", **kwargs: Any) -> FormationTask:
     """A :class:`FormationTask` with the formation env's keyword arguments (checked now:
     a bad one raises ``ConfigError`` here, not in BenchMARL's workers)."""
-    EnvConfig.from_kwargs(dict(kwargs))
+    FormationVectorEnv.config_of(kwargs)
     return FormationTask(name, kwargs)

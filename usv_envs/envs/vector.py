@@ -63,9 +63,7 @@ class FormationVectorEnv(VectorEnv):
         num_envs = int(num_envs)
         if not 1 <= num_envs <= MAX_ENVS:
             raise ConfigError(f"num_envs must be in [1, {MAX_ENVS}], got {num_envs}")
-        if kwargs.get("render_mode") is not None:
-            raise ConfigError("FormationVectorEnv does not render; use formation_v0.parallel_env")
-        cfg = EnvConfig.from_kwargs(kwargs)
+        cfg = self.config_of(kwargs)
         if num_envs * cfg.n_vessels > MAX_VESSELS:
             raise ConfigError(
                 f"num_envs x n_vessels must be <= {MAX_VESSELS}, got {num_envs * cfg.n_vessels}"
@@ -108,6 +106,18 @@ class FormationVectorEnv(VectorEnv):
         self._all.flags.writeable = False
         self._obs = np.zeros((b, n, self.obs_dim), np.float32)
         self._rngs: list[np.random.Generator | None] = [None] * b
+
+    @staticmethod
+    def config_of(kwargs: dict[str, Any]) -> EnvConfig:
+        """The validated configuration of the sub-envs of ``kwargs`` (a ``ConfigError``
+        for a bad one: also what the envs built on this one, such as the TorchRL env and the
+        BenchMARL task, check before they build anything)."""
+        if kwargs.get("render_mode") is not None:
+            raise ConfigError(
+                "render_mode: the vector envs (and the TorchRL env and BenchMARL task built "
+                "on them) do not render; render a formation_v0.parallel_env"
+            )
+        return EnvConfig.from_kwargs(dict(kwargs))
 
     # ------------------------------------------------------------------ API
     def reset(
