@@ -4,9 +4,11 @@ and the address rows of Generators."""
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
+import warnings
 
 import numpy as np
 from numba import njit
@@ -48,8 +50,53 @@ def cached(dispatcher):
     except (ImportError, AttributeError, TypeError):  # pragma: no cover - another numba
         dispatcher.enable_caching()
         return dispatcher
+    _guard(cache, dispatcher.py_func.__qualname__)
     dispatcher._cache = cache
     return dispatcher
+
+
+_WARNED: set[str] = set()  # cache folders whose damage was reported
+
+
+def _guard(cache, name: str) -> None:
+    """Make a damaged cache file of ``cache`` (truncated, overwritten, emptied: numba raises
+    from pickle then) a cache miss: its files are discarded, with a one-line warning naming
+    the folder, and the function is compiled (and cached) again."""
+    load, save = cache.load_overload, cache.save_overload
+
+    def guarded_load(sig, target_context):
+        try:
+            return load(sig, target_context)
+        except Exception as exc:  # anything a damaged file makes numba's loader raise
+            _discard(cache, name, exc)
+            return None
+
+    def guarded_save(sig, data):
+        try:
+            save(sig, data)
+        except Exception as exc:  # reading a damaged index before writing it
+            _discard(cache, name, exc)
+            save(sig, data)
+
+    cache.load_overload, cache.save_overload = guarded_load, guarded_save
+
+
+def _discard(cache, name: str, exc: Exception) -> None:
+    index = cache._cache_file
+    folder = index._cache_path
+    base = index._index_name[: -len(".nbi")]
+    for file in os.listdir(folder):
+        if file == index._index_name or (file.startswith(base + ".") and file.endswith(".nbc")):
+            with contextlib.suppress(OSError):
+                os.remove(os.path.join(folder, file))
+    if folder not in _WARNED:
+        _WARNED.add(folder)
+        warnings.warn(
+            f"usv_envs: a damaged numba cache file in {folder} ({type(exc).__name__}, for "
+            f"{name}): discarded, compiling again",
+            RuntimeWarning,
+            stacklevel=2,
+        )
 
 
 def jit(**options):
