@@ -269,3 +269,8 @@ class CustomTerms:
                 )
             self.values[..., j] = weighted
             terms[..., -1] += self.values[..., j]
+            if not np.all(np.isfinite(terms[..., -1])):
+                raise ValueError(
+                    f"reward term {term.name!r} makes a reward overflow (its value is "
+                    f"{np.abs(value).max():.3g} in size): rewards must be finite"
+                )
