@@ -113,3 +113,33 @@ def test_rllib_flags_are_checked(cli, flags, error):
 def test_rllib_flags_need_the_rllib_framework(cli):
     result = cli("train", "--num-env-runners", "2")
     assert result.returncode == 2 and "for --framework rllib" in result.stderr
+
+
+@pytest.mark.skipif(not HAS_RLLIB, reason='needs the rllib extra: pip install -e ".[rllib]"')
+def test_more_env_runners_than_the_cluster_has_cpus_is_one_line(cli, tmp_path):
+    """RLlib would start the runners it can place and wait for the rest forever; the run
+    is refused in one line instead, and leaves no run directory behind."""
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "run"
+    result = cli(
+        "train", "--framework", "rllib", "--config", str(config), "--total-timesteps", "192",
+        "--num-env-runners", "100000", "--out", str(out),
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "needs 100000 CPUs" in lines[0], result.stderr
+    assert not out.exists()  # nothing trained: a retry is accepted
+
+
+def test_an_unreachable_cluster_address_is_one_line_within_seconds():
+    import time
+
+    from training.configs_io import ConfigFileError
+    from training.rllib_train import _check_reachable
+
+    start = time.perf_counter()
+    with pytest.raises(ConfigFileError, match="no Ray cluster answers there"):
+        _check_reachable("127.0.0.1:1", timeout=2.0)
+    assert time.perf_counter() - start < 5.0
+    _check_reachable("auto")  # left to Ray

@@ -17,6 +17,7 @@ import argparse
 import math
 import os
 import shlex
+import socket
 import sys
 import time
 from pathlib import Path as FsPath
@@ -54,8 +55,10 @@ def _train_in(args: argparse.Namespace, out: FsPath, run_cfg: dict[str, Any]) ->
     if started_here:
         ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
     else:
+        _check_reachable(args.address)
         ray.init(address=args.address, log_to_driver=False)
     try:
+        _check_runners(args.num_env_runners, ray.cluster_resources())
         algo = _build(run_cfg, args)
         _loop(algo, out, args)
         algo.stop()
@@ -63,6 +66,38 @@ def _train_in(args: argparse.Namespace, out: FsPath, run_cfg: dict[str, Any]) ->
         if started_here:
             ray.shutdown()
     return out
+
+
+CONNECT_TIMEOUT = 10.0  # [s] to reach a Ray cluster's address before giving up
+
+
+def _check_reachable(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Refuse (ConfigFileError, one line) a ``host:port`` (or ``ray://host:port``) address
+    that accepts no connection within ``timeout`` seconds: ray.init would retry for
+    minutes. ``auto`` and other forms are left to Ray."""
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    try:
+        with socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise ConfigFileError(
+            f"--address {address}: no Ray cluster answers there within {timeout:g} s "
+            f"({exc.strerror or type(exc).__name__})"
+        ) from None
+
+
+def _check_runners(runners: int, resources: dict[str, float]) -> None:
+    """Refuse env runners the cluster cannot place, one CPU each (RLlib would start those
+    it can and wait for the others forever)."""
+    cpus = int(resources.get("CPU", 0))
+    if runners > cpus:
+        raise ConfigFileError(
+            f"--num-env-runners {runners} needs {runners} CPUs (one per runner); the Ray "
+            f"cluster has {cpus}"
+        )
 
 
 def _build(run_cfg: dict[str, Any], args: argparse.Namespace):
