@@ -70,3 +70,25 @@ def test_kernels_cache_in_the_user_cache_directory_when_the_package_cannot(tmp_p
     assert second_compiled == [], f"compiled with a warm user cache: {second_compiled}"
     assert first_digest == second_digest
     assert any((tmp_path / "user_cache" / "numba").rglob("*.nbi"))
+
+
+def test_the_cache_key_covers_every_module_of_every_layer(tmp_path):
+    """Editing any module of the package (a law in usv_envs/model, the kernel in
+    usv_envs/core, a term row) changes the stamp the compiled functions are cached under."""
+    import shutil
+
+    import usv_envs
+    from usv_envs.jit.base import PACKAGE_ROOT, PACKAGE_STAMP, package_stamp
+
+    root = Path(usv_envs.__file__).parent
+    assert Path(PACKAGE_ROOT) == root and package_stamp() == PACKAGE_STAMP
+    copy = tmp_path / "usv_envs"
+    shutil.copytree(root, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    base = package_stamp(str(copy))
+    assert base == PACKAGE_STAMP
+    for module in ("model/actuators.py", "core/advance.py", "terms/rows.py", "__init__.py"):
+        path = copy / module
+        text = path.read_text()
+        path.write_text(text + "\n# edited\n")
+        assert package_stamp(str(copy)) != base, module
+        path.write_text(text)

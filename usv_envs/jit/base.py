@@ -14,10 +14,12 @@ import numpy as np
 from numba import njit
 from numba.core import config
 
+PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # usv_envs/
 
-def package_stamp(root: str | None = None) -> str:
-    """A digest of the source of every module of the package (under ``root``)."""
-    root = os.path.dirname(os.path.abspath(__file__)) if root is None else root
+
+def package_stamp(root: str = PACKAGE_ROOT) -> str:
+    """A digest of the source of every module of the package (every ``.py`` file under
+    ``root``, in every layer)."""
     digest = hashlib.sha256()
     for folder, subfolders, files in os.walk(root):
         subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
