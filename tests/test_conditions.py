@@ -93,6 +93,33 @@ def test_an_effectiveness_of_one_half_halves_the_applied_force_exactly():
     np.testing.assert_array_equal(infos["usv_1"]["actuator_effectiveness"], [0.5, 0.5])
 
 
+def test_an_actuator_bias_adds_to_the_applied_force_within_the_limits():
+    """A thrust bias of 500 N and a torque bias of -2 kN m on usv_2: its applied input is the
+    command plus the bias, held within the actuator limits; the others are untouched, and
+    the infos report the bias."""
+    faults = {"usv_2": {"thrust_bias": 500.0, "torque_bias": -2000.0}}
+    env = formation_v0.parallel_env(scenario="random", actuator_faults=faults)
+    env.reset(seed=4)
+    limits = np.array([env.cfg.max_thrust, env.cfg.max_torque])
+    bias = np.array([500.0, -2000.0])
+    for _ in range(40):
+        _, _, _, _, infos = env.step({a: np.full(2, 0.3) for a in env.agents})
+        cmd = infos["usv_2"]["tau_commanded"]
+        np.testing.assert_array_equal(infos["usv_2"]["tau"], np.clip(cmd + bias, -limits, limits))
+        np.testing.assert_array_equal(infos["usv_0"]["tau"], infos["usv_0"]["tau_commanded"])
+    np.testing.assert_array_equal(infos["usv_2"]["actuator_bias"], [500.0, -2000.0])
+    np.testing.assert_array_equal(infos["usv_0"]["actuator_bias"], [0.0, 0.0])
+
+
+def test_a_bias_beyond_the_limit_delivers_the_limit():
+    faults = {"usv_0": {"thrust_bias": 1e6}}
+    kwargs = {"scenario": "random", "action_mode": "full", "n_vessels": 1}
+    env = formation_v0.parallel_env(actuator_faults=faults, **kwargs)
+    env.reset(seed=1)
+    _, _, _, _, infos = env.step({"usv_0": np.array([-1.0, 0.0])})
+    assert infos["usv_0"]["tau"][0] == env.cfg.max_thrust  # the command was -max_thrust
+
+
 def test_a_halved_actuator_moves_the_hull_as_half_the_command():
     """Full mode: the plant under effectiveness 0.5 and action a is the plant under action a/2
     (the observer, which sees the command, differs; the hull does not)."""

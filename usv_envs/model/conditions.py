@@ -24,6 +24,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 MAX_CURRENT_SPEED = 5.0  # [m/s]: the strongest tidal races run at about 4.5 m/s
+MAX_BIAS = 1e9  # [N, N m]: the largest actuator limits accepted (the applied force is clipped)
 
 
 class Condition(NamedTuple):
@@ -59,10 +60,25 @@ CONDITIONS = (
         "actuator effectiveness per vessel: applied / commanded (thrust, torque) [-]",
         info="actuator_effectiveness",
     ),
+    Condition(
+        "bias",
+        ("n_vessels", 2),
+        0.0,
+        -MAX_BIAS,
+        MAX_BIAS,
+        "actuator bias per vessel, added to the applied (thrust [N], torque [N m])",
+        info="actuator_bias",
+    ),
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
 BY_NAME = {c.name: c for c in CONDITIONS}
-EFFECTIVENESS_KEYS = ("thrust_effectiveness", "torque_effectiveness")  # columns of effectiveness
+# The keys of an actuator_faults spec: the condition and column each sets.
+FAULT_KEYS = {
+    "thrust_effectiveness": ("effectiveness", 0),
+    "torque_effectiveness": ("effectiveness", 1),
+    "thrust_bias": ("bias", 0),  # [N]
+    "torque_bias": ("bias", 1),  # [N m]
+}
 
 
 def current_velocity(speed: float, direction: float) -> np.ndarray:
@@ -137,19 +153,21 @@ def conditions_table() -> str:
     return "\n".join(rows) + "\n"
 
 
-def effectiveness_of(
+def faults_of(
     faults: Mapping[str, Mapping[str, float]] | None, n_vessels: int
-) -> np.ndarray:
-    """The (n_vessels, 2) effectiveness that ``faults`` (the ``actuator_faults`` argument:
-    agent name -> {"thrust_effectiveness": ..., "torque_effectiveness": ...}) gives; a vessel
-    or a key it leaves out is at 1."""
-    effectiveness = np.ones((n_vessels, 2))
+) -> dict[str, np.ndarray]:
+    """The conditions that ``faults`` (the ``actuator_faults`` argument: agent name -> a spec
+    of FAULT_KEYS, e.g. {"thrust_effectiveness": 0.5, "torque_bias": 200.0}) sets; a vessel
+    or a key it leaves out is at the condition's default."""
+    names = dict.fromkeys(name for name, _ in FAULT_KEYS.values())
+    values = {name: np.full(shape_of(BY_NAME[name], n_vessels), BY_NAME[name].default)
+              for name in names}  # fmt: skip
     for agent, spec in (faults or {}).items():
         i = int(agent.removeprefix("usv_"))
-        for column, key in enumerate(EFFECTIVENESS_KEYS):
-            if key in spec:
-                effectiveness[i, column] = float(spec[key])
-    return effectiveness
+        for key, number in spec.items():
+            name, column = FAULT_KEYS[key]
+            values[name][i, column] = float(number)
+    return values
 
 
 class ConditionArgument(NamedTuple):
@@ -180,23 +198,22 @@ def _check_faults(check: Any, name: str, n_vessels: int) -> None:
     if not isinstance(value, Mapping):
         check.fail(name, "must be a mapping of agent names to fault specs")
     agents = [f"usv_{i}" for i in range(n_vessels)]
-    low, high = BY_NAME["effectiveness"].low, BY_NAME["effectiveness"].high
     for agent, spec in value.items():
         if agent not in agents:
             check.fail(name, f"{check.short_repr(agent)} is not an agent; agents: {agents}")
         if not isinstance(spec, Mapping):
             check.fail(name, f"the spec of {agent} must be a mapping, e.g. {_FAULT_EXAMPLE}")
         for key, number in spec.items():
-            if key not in EFFECTIVENESS_KEYS:
+            if key not in FAULT_KEYS:
                 check.fail(
-                    name,
-                    f"{agent}: unknown key {check.short_repr(key)}; keys: {EFFECTIVENESS_KEYS}",
+                    name, f"{agent}: unknown key {check.short_repr(key)}; keys: {list(FAULT_KEYS)}"
                 )
             number = check.plain(number)
             if isinstance(number, bool) or not isinstance(number, int | float):
                 check.fail(name, f"{agent}: {key} must be a number")
-            if not low <= number <= high:
-                check.fail(name, f"{agent}: {key} must be in [{low:g}, {high:g}]")
+            row = BY_NAME[FAULT_KEYS[key][0]]
+            if not row.low <= number <= row.high:
+                check.fail(name, f"{agent}: {key} must be in [{row.low:g}, {row.high:g}]")
 
 
 CONDITION_ARGUMENTS = (
@@ -219,8 +236,8 @@ CONDITION_ARGUMENTS = (
     ConditionArgument(
         "actuator_faults",
         None,
-        "per-vessel actuator effectiveness in [0, 1], applied / commanded: "
-        '`{"usv_1": {"thrust_effectiveness": 0.5, "torque_effectiveness": 1.0}}`',
+        "per-vessel actuator faults: effectiveness in [0, 1] (applied / commanded) and bias "
+        '[N, N m]: `{"usv_1": {"thrust_effectiveness": 0.5, "torque_bias": 200.0}}`',
         check=_check_faults,
     ),
 )
@@ -231,7 +248,7 @@ def argument_conditions(cfg: Any) -> dict[str, np.ndarray]:
     ``cfg``, an EnvConfig) set for every episode."""
     return {
         "current": current_velocity(cfg.current_speed, cfg.current_direction),
-        "effectiveness": effectiveness_of(cfg.actuator_faults, cfg.n_vessels),
+        **faults_of(cfg.actuator_faults, cfg.n_vessels),
     }
 
 
