@@ -75,7 +75,9 @@ class AgentVectorEnv(VectorEnv):
         )
 
     def close_extras(self, **kwargs: Any) -> None:
-        self.formations.close()
+        formations = getattr(self, "formations", None)  # None: the constructor refused
+        if formations is not None:
+            formations.close()
 
     # ------------------------------------------------------------------ helpers
     def _flat(self, batched: np.ndarray) -> np.ndarray:
