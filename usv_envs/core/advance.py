@@ -80,14 +80,15 @@ _body_state = state_picker(
 
 @inlined
 def _rk4_stages(
-    plant, model, g, sea_p, dt, y0, yt, k, waves, kin, seg_b, nseg_b, ox, oy, b, i, inputs
+    plant, model, g, dt, y0, yt, k, sea_force, kin, seg_b, nseg_b, ox, oy, b, i, inputs
 ):  # pragma: no cover - compiled
     """The stage derivatives k[0..3] of classical RK4 for vessel i of env b, from y0
     (N_DYN) under the held ``inputs`` (closed_loop.HullInputs); yt is scratch. Returns the
     external force at the step start (stage 0) [N, N, N m].
 
-    Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the wave sample
-    at t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of waves). Stage 0 is at the current state,
+    Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the waves' force
+    at t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of sea_force). Stage 0 is at the
+    current state,
     whose geometry the last controller evaluation left in kin (no trigonometry); the others
     turn cos/sin(psi) by their heading increment and evaluate the offset path
     (ox, oy [m]) at their theta.
@@ -114,8 +115,8 @@ def _rk4_stages(
             geo = StageGeometry(cp, sp, x_d, y_d, cd, sd, sf)
         row = (stage + 1) // 2
         force = derivative(
-            plant, model, g, sea_p, yt, geo, inputs, (waves[row, 0], waves[row, 1],
-            waves[row, 2]), k, stage,
+            plant, model, g, yt, geo, inputs, (sea_force[row, 0], sea_force[row, 1],
+            sea_force[row, 2]), k, stage,
         )  # fmt: skip
         if stage == 0:
             start_force = force
@@ -158,7 +159,7 @@ def _advance_range(
     (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
      seg, offsets) = _body_state(state)  # fmt: skip
     conditions = condition_views(state)
-    work_y, work_k, work_waves = work_views(work, n_envs)
+    work_y, work_k, work_sea = work_views(work, n_envs)
     n = st_eta.shape[1]
     # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
     views = (st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin)
@@ -169,10 +170,10 @@ def _advance_range(
         y0 = work_y[b, 0]  # RK4 start state (N_DYN)
         yt = work_y[b, 1]  # stage state
         k = work_k[b]  # (4, N_DYN) stage derivatives
-        waves = work_waves[b]  # (3, 3) wave-filter outputs at t, t + dt/2, t + dt
+        sea_force = work_sea[b]  # (3, 3) the waves' force at t, t + dt/2, t + dt [N, N, N m]
         for r in range(3):
             for j in range(3):
-                waves[r, j] = 0.0
+                sea_force[r, j] = 0.0
         if use_reference:
             # The residual of this call is known: re-evaluate with it (u_dot prediction).
             # use_reference is True here, but a run-time value: with literal flags the
@@ -192,14 +193,14 @@ def _advance_range(
                 st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
                 cond = conditions_at(conditions, b, i)
                 inputs = HullInputs((tau_u, tau_r), applied_input(cond, g, tau_u, tau_r), cond)
-                # The waves at t, t + dt/2, t + dt.
-                sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, waves)
+                # The waves' force at t, t + dt/2, t + dt.
+                sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, sea_force)
                 y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
                 y0[_U], y0[_V], y0[_R] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[_MU0], y0[_MU1], y0[_MU2] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[_THETA] = st_theta[b, i]
                 force = _rk4_stages(
-                    plant, model, g, sea_p, dt, y0, yt, k, waves, kin, seg_b, nseg[b], ox, oy,
+                    plant, model, g, dt, y0, yt, k, sea_force, kin, seg_b, nseg[b], ox, oy,
                     b, i, inputs,
                 )  # fmt: skip
                 if last:  # records of the call's last physics step, at its start

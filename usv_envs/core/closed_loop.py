@@ -162,21 +162,22 @@ class HullInputs(NamedTuple):
 
 
 @inlined
-def external_force(sea_p, y, geo, waves):  # pragma: no cover - compiled
+def external_force(y, geo, sea_force):  # pragma: no cover - compiled
     """The external force on the hull at an RK4 stage [N, N, N m]: the sum of the force laws
     of docs/model.md#external-forces, each a law of the stage's state ``y`` (DYN_FIELDS),
-    its :class:`StageGeometry` ``geo`` and its own record. Today one law: the waves, from
-    the wave filters' outputs ``waves`` at the stage's time. A new force is its law (in
+    its :class:`StageGeometry` ``geo`` and its own record. Today one term: the waves' force
+    (model/sea.py::wave_force), which :func:`sea_samples` evaluates on the sea's own grid
+    (the stage's time falls on it: ``sea_force``). A new force is its law (in
     usv_envs.model) and one term of this sum."""
-    return wave_force(sea_p, waves[0], waves[1], waves[2])
+    return sea_force
 
 
 @inlined
-def derivative(plant, model, g, sea_p, y, geo, inputs, waves, k, stage):  # pragma: no cover
+def derivative(plant, model, g, y, geo, inputs, sea_force, k, stage):  # pragma: no cover
     """Time derivative of the integrated vessel states y (core.state.DYN_FIELDS) into
     k[stage], at the stage's :class:`StageGeometry` ``geo``, under the :class:`HullInputs`
-    ``inputs`` and the wave filters' outputs ``waves`` (u, v, r) at the stage's time. Returns
-    the stage's external force (:func:`external_force`) [N, N, N m].
+    ``inputs`` and the waves' force ``sea_force`` (u, v, r) [N, N, N m] at the stage's time.
+    Returns the stage's external force (:func:`external_force`) [N, N, N m].
 
     The observer integrates the commanded input, the hull feels the applied one. u, v are
     velocities through the water: the hull's damping and Coriolis forces act on them, and
@@ -188,7 +189,7 @@ def derivative(plant, model, g, sea_p, y, geo, inputs, waves, k, stage):  # prag
     cp, sp, cd, sd = geo.cos_psi, geo.sin_psi, geo.cos_chi_d, geo.sin_chi_d
     tau, applied = inputs.commanded, inputs.applied
     u, v, r = y[_U], y[_V], y[_R]
-    te = external_force(sea_p, y, geo, waves)
+    te = external_force(y, geo, sea_force)
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
     m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
     x_e = cd * (y[_X] - geo.x_d) + sd * (y[_Y] - geo.y_d)  # eq. (4)
@@ -208,18 +209,22 @@ def derivative(plant, model, g, sea_p, y, geo, inputs, waves, k, stage):  # prag
 
 
 @inlined
-def sea_samples(sea_p, sea, noise, b, i, row, waves):  # pragma: no cover - compiled
-    """The wave filters' outputs x2 (u, v, r) at t, t + dt/2, t + dt into the rows of
-    ``waves``; advance the filters sea[b, i] by dt with the unit normals of noise row ``row``
-    of env b (its ``sea`` block, core.state.NOISE_BLOCKS). Nothing when the sea is off."""
+def sea_samples(sea_p, sea, noise, b, i, row, sea_force):  # pragma: no cover - compiled
+    """The waves' force (model/sea.py::wave_force) at t, t + dt/2, t + dt into the rows of
+    ``sea_force`` [N, N, N m]; advance the filters sea[b, i] by dt with the unit normals of
+    noise row ``row`` of env b (its ``sea`` block, core.state.NOISE_BLOCKS). Nothing when
+    the sea is off (the rows stay zero)."""
     if not sea_p.enabled:
         return
-    for j in range(3):
-        waves[0, j] = sea[b, i, j, 1]
+    sea_force[0, 0], sea_force[0, 1], sea_force[0, 2] = wave_force(
+        sea_p, sea[b, i, 0, 1], sea[b, i, 1, 1], sea[b, i, 2, 1]
+    )
     for half in range(2):
         for j in range(3):
             k = _SEA_NOISE + (half * 3 + j) * 2  # the sea block's (half, j, 0) entry
             e0 = noise[b, row, i, k]
             e1 = noise[b, row, i, k + 1]
             sea_advance(sea, b, i, j, sea_p.phi, sea_p.chol, sea_p.sqrt_q[j], e0, e1)
-            waves[half + 1, j] = sea[b, i, j, 1]
+        sea_force[half + 1, 0], sea_force[half + 1, 1], sea_force[half + 1, 2] = wave_force(
+            sea_p, sea[b, i, 0, 1], sea[b, i, 1, 1], sea[b, i, 2, 1]
+        )

@@ -254,7 +254,7 @@ class SimState(_SimStateFields):
 WORK_BLOCKS = (
     Block("y", (_B, 2, N_DYN), "RK4 start and stage states"),
     Block("k", (_B, 4, N_DYN), "RK4 stage derivatives"),
-    Block("waves", (_B, 3, 3), "wave-filter outputs x2 (u, v, r) at t, t + dt/2, t + dt"),
+    Block("sea_force", (_B, 3, 3), "the waves' force at t, t + dt/2, t + dt [N, N, N m]"),
 )
 work_views = views_function(
     "work_views", WORK_BLOCKS, (_B,), "The kernel's scratch (WORK_BLOCKS) as views of work."
