@@ -12,6 +12,7 @@ import usv_envs
 from usv_envs import RandomScenario, RewardTerm, formation_v0
 
 FAIL = {"now": False, "value": None}
+N_VESSELS = 3
 
 
 def _flaky(ctx):
@@ -199,3 +200,36 @@ def test_the_vector_envs_refuse_a_render_mode_before_they_build():
     for make in (usv_envs.FormationVectorEnv, usv_envs.AgentVectorEnv):
         with pytest.raises(usv_envs.ConfigError, match="do not render"):
             make(2, render_mode="rgb_array")
+
+
+class _LongPathLater(RandomScenario):
+    """The random scenario, whose reset_path gives sub-env 1 a path longer than max_segments
+    while FAIL["now"] is set."""
+
+    def reset_path(self, cfg, rng):
+        path = super().reset_path(cfg, rng)
+        if FAIL["now"]:
+            waypoints = [(100.0 * k, 50.0 * (k % 2)) for k in range(40)]
+            return usv_envs.waypoint_path(waypoints, radius=10.0)
+        return path
+
+
+def test_a_too_long_path_at_an_autoreset_changes_nothing():
+    """reset_path's path over max_segments, at the autoreset of a step: ConfigError naming
+    the method and sub-env, and the step is undone (no episode runs past max_cycles)."""
+    kwargs = {"scenario": _LongPathLater(), "max_cycles": 2}
+    venv = usv_envs.FormationVectorEnv(2, **kwargs)
+    twin = usv_envs.FormationVectorEnv(2, **kwargs)
+    for env in (venv, twin):
+        env.reset(seed=1)
+        env.step(np.zeros((2, N_VESSELS, 2)))
+    FAIL["now"] = True
+    with pytest.raises(usv_envs.ConfigError, match="reset_path for sub-env 0: the path has"):
+        venv.step(np.zeros((2, N_VESSELS, 2)))
+    FAIL["now"] = False
+    np.testing.assert_array_equal(venv.sim.state.buf, twin.sim.state.buf)
+    np.testing.assert_array_equal(venv._cycles, [1, 1])
+    for _ in range(3):
+        a, b = venv.step(np.zeros((2, N_VESSELS, 2))), twin.step(np.zeros((2, N_VESSELS, 2)))
+        for x, y in zip(a[:4], b[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
