@@ -120,6 +120,50 @@ def test_a_bias_beyond_the_limit_delivers_the_limit():
     assert infos["usv_0"]["tau"][0] == env.cfg.max_thrust  # the command was -max_thrust
 
 
+def _applied_and_commanded(faults, steps=40, **kwargs):
+    env = formation_v0.parallel_env(scenario="random", actuator_faults=faults, **kwargs)
+    env.reset(seed=4)
+    out = []
+    for _ in range(steps):
+        _, _, _, _, infos = env.step({a: np.full(2, 0.3) for a in env.agents})
+        info = infos["usv_1"]
+        out.append((info["time"], info["tau"].copy(), info["tau_commanded"].copy()))
+        if not env.agents:  # a stuck rudder may end the episode early
+            break
+    return env, out
+
+
+def test_a_reduced_saturation_holds_the_applied_force_within_its_share():
+    env, steps = _applied_and_commanded({"usv_1": {"thrust_saturation": 0.25}})
+    limit = 0.25 * env.cfg.max_thrust
+    held = 0
+    for _, tau, cmd in steps:
+        assert tau[0] == min(max(cmd[0], -limit), limit) and tau[1] == cmd[1]
+        held += abs(cmd[0]) > limit
+    assert held > 0  # the reference asks for more than a quarter of the thrust
+
+
+def test_a_stuck_actuator_delivers_its_stuck_value_whatever_the_command():
+    env, steps = _applied_and_commanded({"usv_1": {"torque_stuck_at": -1500.0}})
+    assert env.sim.state.stuck[0, 1].tolist() == [0.0, 1.0]
+    for _, tau, cmd in steps:
+        assert tau[1] == -1500.0 and tau[0] == cmd[0]
+    assert len(steps) > 3 and len({cmd[1] for _, _, cmd in steps}) > 1  # the rudder did not
+
+
+def test_faults_start_at_their_onset():
+    faults = {"usv_1": {"thrust_effectiveness": 0.0, "onset": 2.0}}
+    _, steps = _applied_and_commanded(faults, steps=20)
+    # the records belong to the start of each env step's last physics step
+    for time, tau, cmd in steps:
+        start = time - 0.05
+        if start < 2.0 - 1e-9:
+            np.testing.assert_array_equal(tau, cmd)
+        else:
+            assert tau[0] == 0.0 and tau[1] == cmd[1]
+    assert steps[0][0] < 2.0 < steps[-1][0]
+
+
 def test_a_halved_actuator_moves_the_hull_as_half_the_command():
     """Full mode: the plant under effectiveness 0.5 and action a is the plant under action a/2
     (the observer, which sees the command, differs; the hull does not)."""

@@ -192,7 +192,9 @@ def _advance_range(
                 tau_r = min(max(tau_r, -g.max_torque), g.max_torque)
                 st_energy[b, i] += dt * ((tau_u / g.max_thrust) ** 2 + (tau_r / g.max_torque) ** 2)
                 cond = conditions_at(conditions, b, i)
-                inputs = HullInputs((tau_u, tau_r), applied_input(cond, g, tau_u, tau_r), cond)
+                inputs = HullInputs(
+                    (tau_u, tau_r), applied_input(cond, g, st_time[b], tau_u, tau_r), cond
+                )
                 # The waves' force at t, t + dt/2, t + dt.
                 sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, sea_force)
                 y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]

@@ -107,7 +107,7 @@ class FormationParallelEnv(ParallelEnv):
     terms ``reward_<term>`` (0 after a reset), the arrays ``tau``, ``tau_reference``,
     ``disturbance``, ``disturbance_estimate``, ``external_disturbance`` and ``position``
     (with conditions also ``tau_commanded`` and one entry per condition: ``current``,
-    ``actuator_effectiveness``, ``actuator_bias``),
+    ``actuator_effectiveness``, ``actuator_bias``, ... as docs/model.md#conditions lists),
     and ``termination_reason`` and ``terminated_by``. With ``diagnostics=False`` only the
     last two (and on an episode's last step ``formation_error``): a training loop that logs
     nothing else saves the cost of gathering the rest (about 40 % of a step).

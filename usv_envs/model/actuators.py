@@ -7,13 +7,28 @@ from usv_envs.jit.boundary import inlined
 
 
 @inlined
-def applied_input(conditions, g, tau_u: float, tau_r: float) -> tuple[float, float]:
+def _channel(tau, effectiveness, bias, stuck, stuck_at, limit):  # pragma: no cover - compiled
+    """One channel's applied force [N or N m] from its saturated command ``tau``."""
+    x = effectiveness * tau + bias
+    x = (1.0 - stuck) * x + stuck * stuck_at  # a stuck actuator delivers stuck_at
+    return min(max(x, -limit), limit)
+
+
+@inlined
+def applied_input(conditions, g, t: float, tau_u: float, tau_r: float) -> tuple[float, float]:
     """The (surge force [N], yaw moment [N m]) applied to the hull for the saturated command
-    (tau_u, tau_r), under one vessel's ``conditions`` (core.state.Conditions): scaled by the
-    actuators' effectiveness (thrust, torque) [-], shifted by their bias [N, N m], and held
-    within the actuators' limits (the ControllerParams ``g``: an actuator delivers no more
-    than it can, whatever its fault)."""
-    effectiveness, bias = conditions.effectiveness, conditions.bias
-    u = effectiveness[0] * tau_u + bias[0]
-    r = effectiveness[1] * tau_r + bias[1]
-    return min(max(u, -g.max_thrust), g.max_thrust), min(max(r, -g.max_torque), g.max_torque)
+    (tau_u, tau_r) at time ``t`` [s] into the episode, under one vessel's ``conditions``
+    (core.state.Conditions; docs/model.md#conditions). From the faults' onset on, each
+    channel is scaled by its effectiveness [-], shifted by its bias [N, N m], replaced by
+    ``stuck_at`` where it is stuck, and held within its saturation's share of the limits
+    (the ControllerParams ``g``): an actuator delivers no more than it can, whatever its
+    fault. Before the onset the actuators are healthy."""
+    if t < conditions.fault_onset[0]:
+        return tau_u, tau_r
+    e, b, s, at, sat = (
+        conditions.effectiveness, conditions.bias, conditions.stuck, conditions.stuck_at,
+        conditions.saturation,
+    )  # fmt: skip
+    u = _channel(tau_u, e[0], b[0], s[0], at[0], sat[0] * g.max_thrust)
+    r = _channel(tau_r, e[1], b[1], s[1], at[1], sat[1] * g.max_torque)
+    return u, r

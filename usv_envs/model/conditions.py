@@ -25,6 +25,7 @@ import numpy as np
 
 MAX_CURRENT_SPEED = 5.0  # [m/s]: the strongest tidal races run at about 4.5 m/s
 MAX_BIAS = 1e9  # [N, N m]: the largest actuator limits accepted (the applied force is clipped)
+MAX_ONSET = 1e7  # [s]: the longest episode accepted
 
 
 class Condition(NamedTuple):
@@ -69,16 +70,59 @@ CONDITIONS = (
         "actuator bias per vessel, added to the applied (thrust [N], torque [N m])",
         info="actuator_bias",
     ),
+    Condition(
+        "saturation",
+        ("n_vessels", 2),
+        1.0,
+        0.0,
+        1.0,
+        "actuator saturation per vessel: the fraction of the limits it can deliver [-]",
+        info="actuator_saturation",
+    ),
+    Condition(
+        "stuck",
+        ("n_vessels", 2),
+        0.0,
+        0.0,
+        1.0,
+        "stuck actuators per vessel: 1 where it delivers stuck_at, whatever the command [-]",
+        info="actuator_stuck",
+    ),
+    Condition(
+        "stuck_at",
+        ("n_vessels", 2),
+        0.0,
+        -MAX_BIAS,
+        MAX_BIAS,
+        "what a stuck actuator delivers per vessel (thrust [N], torque [N m])",
+        info="actuator_stuck_at",
+    ),
+    Condition(
+        "fault_onset",
+        ("n_vessels", 1),
+        0.0,
+        0.0,
+        MAX_ONSET,
+        "when a vessel's actuator faults start, into the episode [s] (healthy before)",
+        info="fault_onset",
+    ),
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
 BY_NAME = {c.name: c for c in CONDITIONS}
-# The keys of an actuator_faults spec: the condition and column each sets.
+# The keys of an actuator_faults spec: the condition and column each sets (a stuck_at key
+# also sets its channel's stuck flag: STUCK_KEYS).
 FAULT_KEYS = {
     "thrust_effectiveness": ("effectiveness", 0),
     "torque_effectiveness": ("effectiveness", 1),
     "thrust_bias": ("bias", 0),  # [N]
     "torque_bias": ("bias", 1),  # [N m]
+    "thrust_saturation": ("saturation", 0),  # [-] of max_thrust
+    "torque_saturation": ("saturation", 1),  # [-] of max_torque
+    "thrust_stuck_at": ("stuck_at", 0),  # [N]
+    "torque_stuck_at": ("stuck_at", 1),  # [N m]
+    "onset": ("fault_onset", 0),  # [s]
 }
+STUCK_KEYS = ("thrust_stuck_at", "torque_stuck_at")
 
 
 def current_velocity(speed: float, direction: float) -> np.ndarray:
@@ -159,7 +203,7 @@ def faults_of(
     """The conditions that ``faults`` (the ``actuator_faults`` argument: agent name -> a spec
     of FAULT_KEYS, e.g. {"thrust_effectiveness": 0.5, "torque_bias": 200.0}) sets; a vessel
     or a key it leaves out is at the condition's default."""
-    names = dict.fromkeys(name for name, _ in FAULT_KEYS.values())
+    names = dict.fromkeys([*(name for name, _ in FAULT_KEYS.values()), "stuck"])
     values = {name: np.full(shape_of(BY_NAME[name], n_vessels), BY_NAME[name].default)
               for name in names}  # fmt: skip
     for agent, spec in (faults or {}).items():
@@ -167,6 +211,8 @@ def faults_of(
         for key, number in spec.items():
             name, column = FAULT_KEYS[key]
             values[name][i, column] = float(number)
+            if key in STUCK_KEYS:
+                values["stuck"][i, column] = 1.0
     return values
 
 
@@ -236,8 +282,9 @@ CONDITION_ARGUMENTS = (
     ConditionArgument(
         "actuator_faults",
         None,
-        "per-vessel actuator faults: effectiveness in [0, 1] (applied / commanded) and bias "
-        '[N, N m]: `{"usv_1": {"thrust_effectiveness": 0.5, "torque_bias": 200.0}}`',
+        "per-vessel actuator faults from `onset` [s]: effectiveness and saturation in [0, 1], "
+        "bias and stuck_at [N, N m] per channel: "
+        '`{"usv_1": {"thrust_effectiveness": 0.5, "torque_stuck_at": 0.0, "onset": 60.0}}`',
         check=_check_faults,
     ),
 )
