@@ -9,9 +9,22 @@ from usv_envs import FormationVectorEnv, formation_v0
 CONDITIONS_ON = {
     "current_speed": 0.8,
     "current_direction": 60.0,
-    "actuator_faults": {"usv_0": {"thrust_effectiveness": 0.6, "torque_effectiveness": 0.8}},
+    "actuator_faults": {
+        "usv_0": {"thrust_effectiveness": 0.6, "torque_effectiveness": 0.8},
+        "usv_1": {"thrust_bias": 300.0, "torque_saturation": 0.5, "onset": 1.0},
+        "usv_2": {"thrust_stuck_at": 3000.0},
+    },
 }
 CONDITIONS = pytest.mark.parametrize("conditions", [{}, CONDITIONS_ON], ids=["default", "on"])
+
+
+def _for_vessels(conditions: dict, n_vessels: int) -> dict:
+    """``conditions`` with the faults of the vessels an env of ``n_vessels`` has."""
+    faults = conditions.get("actuator_faults")
+    if faults is None:
+        return conditions
+    kept = {a: f for a, f in faults.items() if int(a.removeprefix("usv_")) < n_vessels}
+    return {**conditions, "actuator_faults": kept}
 
 
 def _single_rollout(kwargs, seed, actions):
@@ -142,7 +155,7 @@ def test_seed_list_and_rng_independence():
 @CONDITIONS
 def test_numba_backend_agrees_with_the_numpy_reference(mode, n_vessels, coordination, conditions):
     kwargs = {
-        **conditions,
+        **_for_vessels(conditions, n_vessels),
         "observe_coordination": coordination,
         "error_obs_scale": 5.0 if coordination else 50.0,
         "scenario": "random",
