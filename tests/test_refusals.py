@@ -85,6 +85,23 @@ def test_a_custom_term_that_fails_at_reset_changes_nothing():
     assert env.agents == agents
     FAIL["now"] = False
     env.step(ACTION)  # the episode goes on
+    rng_state = rng.bit_generator.state
+    FAIL["now"] = True
+    with pytest.raises(RuntimeError, match="failed"):
+        env.reset()  # no seed: the scenario draws from the env's generator, then the term fails
+    assert env.np_random is rng and rng.bit_generator.state == rng_state
+    FAIL["now"] = False
+
+
+def test_a_failing_reset_of_a_vector_env_leaves_its_generators_as_they_were():
+    venv = usv_envs.FormationVectorEnv(3, **TERMS)
+    venv.reset(seed=2)
+    states = [r.bit_generator.state for r in venv._rngs]
+    FAIL["now"] = True
+    with pytest.raises(RuntimeError, match="failed"):
+        venv.reset()  # every sub-env draws its episode, then the custom term fails
+    FAIL["now"] = False
+    assert [r.bit_generator.state for r in venv._rngs] == states
 
 
 class _Hook(RandomScenario):

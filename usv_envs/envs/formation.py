@@ -217,6 +217,7 @@ class FormationParallelEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         seed = checked_seed(seed)
         before = (self.np_random, self._np_random_seed, self._rngs)
+        drawn_from = self.np_random.bit_generator.state if self.np_random is not None else None
         saved = self._pipeline.checkpoint() if self._custom else None
         try:
             if seed is not None or self.np_random is None:
@@ -227,6 +228,8 @@ class FormationParallelEnv(ParallelEnv):
             obs = self._pipeline.observe()[0]  # runs the custom terms
         except BaseException:  # a scenario hook or a custom term refused: nothing changes
             self.np_random, self._np_random_seed, self._rngs = before
+            if drawn_from is not None:
+                self.np_random.bit_generator.state = drawn_from  # the draws are undone too
             if saved is not None:
                 self._pipeline.restore(saved)
             raise

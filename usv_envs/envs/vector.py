@@ -149,12 +149,15 @@ class FormationVectorEnv(VectorEnv):
         (custom terms, the hooks of an autoreset). Without user code a call refuses before it
         changes anything, and nothing is saved."""
         saved = (self._pipeline.checkpoint(), self._cycles.copy()) if self._guarded else None
+        states = [(r, r.bit_generator.state) for r in self._rngs if r is not None] if saved else []
         try:
             yield
         except BaseException:
             if saved is not None:
                 self._pipeline.restore(saved[0])
                 self._cycles[:] = saved[1]
+                for rng, state in reversed(states):  # the scenario's draws are undone too
+                    rng.bit_generator.state = state
             if generators is not None:
                 self._np_random, self._np_random_seed, rngs = generators
                 self._rngs[:] = rngs
