@@ -217,24 +217,17 @@ class FormationParallelEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         seed = checked_seed(seed)
         before = (self.np_random, self._np_random_seed, self._rngs)
-        drawn_from = self.np_random.bit_generator.state if self.np_random is not None else None
-        saved = self._pipeline.checkpoint() if self._custom else None
         try:
-            if seed is not None or self.np_random is None:
-                self.np_random, self._np_random_seed = seeding.np_random(seed)
-            self._rngs = [self.np_random]
-            reset_envs(self.sim, self.cfg, self._sim_config, [0], self._rngs)
-            self._pipeline.restart(slice(None))
-            obs = self._pipeline.observe()[0]  # runs the custom terms
+            with self._pipeline.undone_on_error(self._custom, [self.np_random]):
+                if seed is not None or self.np_random is None:
+                    self.np_random, self._np_random_seed = seeding.np_random(seed)
+                self._rngs = [self.np_random]
+                reset_envs(self.sim, self.cfg, self._sim_config, [0], self._rngs)
+                self._pipeline.restart(slice(None))
+                obs = self._pipeline.observe()[0]  # runs the custom terms
         except BaseException:  # a scenario hook or a custom term refused: nothing changes
             self.np_random, self._np_random_seed, self._rngs = before
-            if drawn_from is not None:
-                self.np_random.bit_generator.state = drawn_from  # the draws are undone too
-            if saved is not None:
-                self._pipeline.restore(saved)
             raise
-        if saved is not None:
-            self.sim.release()
         self._obs = obs
         self.agents = list(self.possible_agents)
         self._cycle = 0
@@ -291,14 +284,8 @@ class FormationParallelEnv(ParallelEnv):
     def _guarded_step(self, action: np.ndarray, diagnostics: bool) -> tuple | None:
         """The pipeline's step, undone if a custom term raises (or returns what the env
         refuses)."""
-        saved = self._pipeline.checkpoint()
-        try:
-            done = self._pipeline.step(action, self._rngs, diagnostics)
-        except BaseException:
-            self._pipeline.restore(saved)
-            raise
-        self.sim.release()
-        return done
+        with self._pipeline.undone_on_error(True, self._rngs):
+            return self._pipeline.step(action, self._rngs, diagnostics)
 
     def state(self) -> np.ndarray:
         frac = np.float32(min(self._cycle / self.max_cycles, 1.0))

@@ -21,8 +21,9 @@ arguments are packed: every constant of the step in one float64 array
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -395,6 +396,31 @@ class StepPipeline:
         self.sim.restore(sim_saved)
         for array, copy in copies:
             array[...] = copy
+
+    @contextlib.contextmanager
+    def undone_on_error(
+        self, guarded: bool, rngs: Sequence[np.random.Generator | None], extra: Sequence = ()
+    ) -> Iterator[None]:
+        """Undo what the body changes if it raises, when ``guarded`` (user code runs in it):
+        everything :meth:`checkpoint` saves, the states of the generators ``rngs`` (a
+        scenario draws from them) and the arrays ``extra`` (an env's counters). Unguarded, a
+        call refuses before it changes anything, and nothing is saved."""
+        if not guarded:
+            yield
+            return
+        saved = self.checkpoint()
+        states = [(r, r.bit_generator.state) for r in rngs if r is not None]
+        copies = [(a, a.copy()) for a in extra]
+        try:
+            yield
+        except BaseException:
+            self.restore(saved)
+            for rng, state in reversed(states):  # the first saved state of a shared one
+                rng.bit_generator.state = state
+            for array, copy in copies:
+                array[...] = copy
+            raise
+        self.sim.release()
 
     def restart(self, envs: np.ndarray | slice) -> None:
         """Forget the previous actions and effort of ``envs`` (after their reset)."""

@@ -143,27 +143,19 @@ class FormationVectorEnv(VectorEnv):
 
     @contextlib.contextmanager
     def _undone_on_error(self, generators: tuple | None = None) -> Iterator[None]:
-        """Undo the simulation, the step's bookkeeping, the episode counters and (given
-        ``generators``: the env's and the sub-envs' generators) the generators if the body
-        raises; user code can raise in a reset (scenario hooks, custom terms) and in a step
-        (custom terms, the hooks of an autoreset). Without user code a call refuses before it
-        changes anything, and nothing is saved."""
-        saved = (self._pipeline.checkpoint(), self._cycles.copy()) if self._guarded else None
-        states = [(r, r.bit_generator.state) for r in self._rngs if r is not None] if saved else []
+        """Undo the simulation, the step's bookkeeping, the episode counters and the
+        generators' states if user code raises in the body (scenario hooks and custom terms
+        in a reset; custom terms and the hooks of an autoreset in a step:
+        StepPipeline.undone_on_error), and (given ``generators``: the env's and the sub-envs'
+        generator objects) put those objects back."""
         try:
-            yield
+            with self._pipeline.undone_on_error(self._guarded, self._rngs, [self._cycles]):
+                yield
         except BaseException:
-            if saved is not None:
-                self._pipeline.restore(saved[0])
-                self._cycles[:] = saved[1]
-                for rng, state in reversed(states):  # the scenario's draws are undone too
-                    rng.bit_generator.state = state
             if generators is not None:
                 self._np_random, self._np_random_seed, rngs = generators
                 self._rngs[:] = rngs
             raise
-        if saved is not None:
-            self.sim.release()
 
     def step(
         self, actions: np.ndarray, diagnostics: bool | None = None
