@@ -24,8 +24,9 @@ def generated_blocks(doc: Path = ENV_DOC) -> dict[str, str]:
     """The generated blocks of ``doc`` by name."""
     if doc == MODEL_DOC:
         from usv_envs.model.conditions import conditions_table
+        from usv_envs.model.sea_states import sea_states_table
 
-        return {"conditions-table": conditions_table()}
+        return {"conditions-table": conditions_table(), "sea-states-table": sea_states_table()}
     from usv_envs.envs.config import EnvConfig
     from usv_envs.terms import tables as terms
 

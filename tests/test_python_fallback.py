@@ -17,7 +17,8 @@ from usv_envs import FormationVectorEnv, formation_v0
 out = []
 faults = {"usv_2": {"thrust_effectiveness": 0.5, "torque_effectiveness": 0.7},
           "usv_1": {"thrust_bias": 200.0, "torque_saturation": 0.6, "onset": 0.5}}
-conditions = {"current_speed": 0.7, "current_direction": 100.0, "actuator_faults": faults}
+conditions = {"sea_state": 5, "current_speed": 0.7, "current_direction": 100.0,
+              "actuator_faults": faults}
 for kw in ({}, {"scenario": "random", "action_mode": "full"}, conditions):
     env = formation_v0.parallel_env(**kw)
     env.reset(seed=0)

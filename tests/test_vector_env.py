@@ -5,8 +5,9 @@ import pytest
 
 from usv_envs import FormationVectorEnv, formation_v0
 
-# Both conditions away from their defaults: the exactness tests run with and without them.
+# The conditions away from their defaults: the exactness tests run with and without them.
 CONDITIONS_ON = {
+    "sea_state": 4,
     "current_speed": 0.8,
     "current_direction": 60.0,
     "actuator_faults": {

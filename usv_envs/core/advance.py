@@ -41,13 +41,17 @@ from usv_envs.core.closed_loop import (
 )
 from usv_envs.core.layout import chunk_bounds
 from usv_envs.core.state import (
+    CONDITION_NAMES,
     DYN,
     KIN,
     N_DYN,
     RECORD,
+    SEA_SIZE,
+    SEA_TABLE_AT,
     SimState,
     condition_views,
     conditions_at,
+    sea_row,
     state_picker,
     state_views,
     unpack_params,
@@ -68,6 +72,7 @@ _LUMPED, _HAT, _EXT = RECORD["lumped_u"], RECORD["hat_u"], RECORD["ext_u"]  # u,
 # Entries of the RK4 state vector (core.state.DYN_FIELDS) and of the controller's outputs.
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
 _MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
+_SEA_STATE = CONDITION_NAMES.index("sea_state")  # in condition_views
 _REF_U, _REF_R, _FILT_DOT0, _FILT_DOT1 = C["tau_u"], C["tau_r"], C["filt_dot0"], C["filt_dot1"]
 
 
@@ -153,7 +158,7 @@ def _advance_range(
     Its helpers are laws (``boundary.inlined``): LLVM inlines them, so passing them the
     arrays costs nothing at run time.
     """
-    plant, model, g, sea_p = unpack_params(params)
+    plant, model, g, named_sea = unpack_params(params)
     n_envs = nseg.shape[0]
     state = state_views(buf, n_envs, n_vessels, max_segments)
     (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
@@ -167,6 +172,8 @@ def _advance_range(
         if not active[b]:
             continue
         seg_b = seg[b]  # one view per env and call
+        code = conditions[_SEA_STATE][b, 0]  # a WMO code, or -1 for the named sea
+        sea_p = named_sea if code < 0.0 else sea_row(params, SEA_TABLE_AT + int(code) * SEA_SIZE)
         y0 = work_y[b, 0]  # RK4 start state (N_DYN)
         yt = work_y[b, 1]  # stage state
         k = work_k[b]  # (4, N_DYN) stage derivatives

@@ -36,6 +36,7 @@ from usv_envs.model.sea import (
     refill_noise_parallel,
     sea_params,
 )
+from usv_envs.model.sea_states import MAX_SEA_STATE, sea_state_table
 
 PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (29) [m]
 # Sea noise is drawn per env in chunks of about this many bytes: one generator call then
@@ -89,7 +90,10 @@ class SimConfig:
         plant: true vessel parameters.
         model: the controller's and observer's nominal model.
         gains: reference controller gains and options (incl. offset frame and limits).
-        sea: disturbance parameters (their half step must be dt / 2).
+        sea: disturbance parameters (their half step must be dt / 2): the named sea, which
+            acts where an env's ``sea_state`` condition is -1.
+        sea_states: the wave filters of the WMO codes 0 .. 6 (model/sea_states.py), for the
+            envs whose ``sea_state`` condition is a code (same half step).
     """
 
     n_vessels: int = 3
@@ -100,6 +104,7 @@ class SimConfig:
     model: VesselParams = field(default_factory=lambda: model_pair("controller")[1])
     gains: ControllerParams = field(default_factory=controller_params)
     sea: SeaParams = field(default_factory=lambda: sea_params(0.05))
+    sea_states: tuple[SeaParams, ...] = field(default_factory=lambda: sea_state_table(0.05))
 
     def __post_init__(self) -> None:
         if self.n_vessels < 1:
@@ -110,13 +115,18 @@ class SimConfig:
             raise ValueError(f"need {self.n_vessels} formation offsets, got {len(self.offsets)}")
         if not np.all(np.isfinite(np.asarray(self.offsets, dtype=float))):
             raise ValueError("formation offsets must be finite")
-        if not math.isclose(self.sea.half_step, 0.5 * self.dt):
-            raise ValueError("sea parameters were discretised for another dt")
+        if len(self.sea_states) != MAX_SEA_STATE + 1:
+            raise ValueError(f"need {MAX_SEA_STATE + 1} sea-state filters")
+        for sea in (self.sea, *self.sea_states):
+            if not math.isclose(sea.half_step, 0.5 * self.dt):
+                raise ValueError("sea parameters were discretised for another dt")
 
-    def sea_kernel(self) -> SeaKernelParams:
+    def sea_kernel(self, sea: SeaParams | None = None) -> SeaKernelParams:
+        """``sea`` (the named sea by default) in the form the kernel uses: forces on the
+        hull of Table 1."""
         table1 = VesselParams()
         masses = np.array([table1.m11, table1.m22, table1.m33])
-        s = self.sea
+        s = self.sea if sea is None else sea
         return SeaKernelParams(
             enabled=s.enabled,
             phi=np.ascontiguousarray(s.phi),
@@ -160,7 +170,13 @@ class FormationSim:
         cap = max(config.path.n_segments, max_segments or 0)
         self.state = SimState.empty(self.n_envs, self.n_vessels, cap)
         self._sea = config.sea_kernel() if disturbance is None else disturbance
-        self._params = pack_params(config.plant, config.model, config.gains, self._sea)
+        self._sea_rows = [config.sea, *config.sea_states]  # row 1 + c: the filter of code c
+        table = [config.sea_kernel(sea) for sea in config.sea_states]
+        self._params = pack_params(config.plant, config.model, config.gains, self._sea, table)
+        # Whether the waves act, per env (its sea_state condition's row; set at reset).
+        self._sea_on = np.full(self.n_envs, self._sea.enabled)
+        self._rows_on = np.array([self._sea.enabled] + [s.enabled for s in config.sea_states])
+        self._any_sea = self._sea.enabled
         self._active = np.ones(self.n_envs, dtype=np.bool_)
         self._work = work_arrays(self.n_envs)
         self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
@@ -213,6 +229,7 @@ class FormationSim:
                 rng.bit_generator.state = bit_state
         self._noise_pos[:] = saved.noise_pos
         self._noise_end[:] = saved.noise_end
+        self._update_sea_on()
         self._checkpoint = None
 
     def release(self) -> None:
@@ -270,9 +287,11 @@ class FormationSim:
             given = {} if conditions is None else conditions[k]
             for name, default in self._default_conditions.items():
                 getattr(st, name)[b] = given.get(name, default)
-            st.sea[b] = initial_sea_state(self.config.sea, rngs[k], (self.n_vessels,))
+            sea = self._sea_rows[self._sea_row(b)]
+            st.sea[b] = initial_sea_state(sea, rngs[k], (self.n_vessels,))
             self._noise_pos[b] = 0
             self._noise_end[b] = 0
+        self._update_sea_on()
         config = self.config
         if self.parallel:  # numba's threads are started (and sized) before a threaded kernel
             _use_threads(self.num_threads)
@@ -335,12 +354,13 @@ class FormationSim:
         """(noise, noise_pos) for a call of ``n_steps`` physics steps: every active env has
         at least n_steps unread rows, drawn from its own generator when it ran short. Calm
         seas get a zero block (its position never advances)."""
-        if not self._sea.enabled:
+        if not self._any_sea:
             return self.noise_buffers[:2]
+        # (An env without waves never runs short: _update_sea_on.)
         if self.n_envs == 1:  # .item(): a numpy scalar read costs twice as much
             if self._noise_end.item() - self._noise_pos.item() >= n_steps or not (
                 active is None or active[0]
-            ):
+            ):  # (a single env's sea is on here: _any_sea)
                 return self._noise, self._noise_pos
             short = self._env0
         else:
@@ -380,10 +400,22 @@ class FormationSim:
         )
         return self._noise, self._noise_pos
 
+    def _sea_row(self, b: int) -> int:
+        """Env b's row of _sea_rows: 0 for the named sea, 1 + c for WMO code c."""
+        return 1 + int(self.state.sea_state[b, 0])
+
+    def _update_sea_on(self) -> None:
+        rows = 1 + self.state.sea_state[:, 0].astype(np.int64)
+        self._sea_on[:] = self._rows_on[rows]
+        self._any_sea = bool(self._sea_on.any())
+        # An env without waves reads no noise: it never runs short (as the zero block).
+        self._noise_end[~self._sea_on] = np.iinfo(np.int64).max
+        self._set_noise_buffers()
+
     def _set_noise_buffers(self) -> None:
         # An attribute, not a method: the single-env step reads it every step, and only
         # noise_for reallocates the buffer it names.
-        if self._sea.enabled:
+        if self._any_sea:
             self.noise_buffers = (self._noise, self._noise_pos, self._noise_end)
         else:  # a zero block that never runs short
             self.noise_buffers = (self._no_noise, self._no_noise_pos, self._no_noise_end)

@@ -19,6 +19,7 @@ from usv_envs.model.params import (
 from usv_envs.model.path_library import PAPER_START, make_path
 from usv_envs.model.paths import Path
 from usv_envs.model.sea import sea_params
+from usv_envs.model.sea_states import sea_state_table
 
 PAPER_ETA0 = (*PAPER_START, 0.0)  # all vessels start here [m, m, rad]
 PAPER_NU0 = (10.0, 0.0, 0.0)  # [m/s, m/s, rad/s]
@@ -56,7 +57,7 @@ def build_config(
         offset_frame: ``earth`` (default, as printed) | ``path``.
         disturbance: False switches the sea off (``calm``).
         calibration: ``calibrated`` | ``literal_deg`` | ``literal_rad`` (#sea-disturbance).
-        sea_scale: amplitude factor on the disturbance.
+        sea_scale: amplitude factor on the disturbance (the named sea's and the WMO codes').
         model_error_side: ``controller`` | ``plant`` | ``none`` (#model-uncertainty).
         observer: use the disturbance observer in the laws.
         heading_law: ``corrected`` | ``printed`` (#corrections, C10).
@@ -80,6 +81,7 @@ def build_config(
         offsets = PAPER_OFFSETS if n_vessels == 3 else default_offsets(n_vessels)
     offsets = tuple((float(o[0]), float(o[1])) for o in offsets)
     sea = sea_params(dt, calibration, sea_scale if disturbance else 0.0)
+    sea_states = sea_state_table(dt, sea_scale)
     return SimConfig(
         n_vessels=n_vessels,
         dt=float(dt),
@@ -89,6 +91,7 @@ def build_config(
         model=model,
         gains=ctrl,
         sea=sea,
+        sea_states=sea_states,
     )
 
 

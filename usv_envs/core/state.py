@@ -10,6 +10,7 @@ packing and unpacking are generated from them.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -21,6 +22,7 @@ from usv_envs.core.layout import (
     pack_record,
     picker,
     record_blocks,
+    record_reader,
     record_size,
     records_reader,
     size_function,
@@ -126,18 +128,32 @@ N_GAINS = record_size(_GAIN_BLOCKS)
 unpack_params = records_reader("unpack_params", PARAM_RECORDS)
 
 
+SEA_SIZE = record_size(SEA_BLOCKS)
+SEA_TABLE_AT = sum(record_size(blocks) for _, _, blocks in PARAM_RECORDS)
+# The sea of WMO code c (model/sea_states.py), packed after the records:
+# sea_row(params, SEA_TABLE_AT + c * SEA_SIZE) (jitable, inlined; arrays borrowed).
+sea_row = record_reader("sea_row", SeaKernelParams, SEA_BLOCKS)
+
+
 def pack_params(
-    plant: VesselParams, model: VesselParams, gains: ControllerParams, sea: SeaKernelParams
+    plant: VesselParams,
+    model: VesselParams,
+    gains: ControllerParams,
+    sea: SeaKernelParams,
+    sea_table: Sequence[SeaKernelParams] = (),
 ) -> np.ndarray:
     """Every constant of a kernel call in one float64 array, the records of PARAM_RECORDS
-    in order.
+    in order, then the seas of the WMO codes in ``sea_table`` (code 0 first; an env's code
+    must have its row).
 
     numba's dispatcher types a NamedTuple argument field by field (about 1 us each call for
     these records); one array argument costs a few tens of ns. The kernel rebuilds the
     records with :func:`unpack_params`.
     """
     records = {"plant": plant, "model": model, "gains": gains, "sea": sea}
-    return np.concatenate([pack_record(records[n], b) for n, _, b in PARAM_RECORDS])
+    parts = [pack_record(records[n], b) for n, _, b in PARAM_RECORDS]
+    parts += [pack_record(row, SEA_BLOCKS) for row in sea_table]
+    return np.concatenate(parts)
 
 
 # Every per-vessel float field of SimState: one block of the state buffer each.

@@ -23,6 +23,7 @@ from usv_envs.model.params import (
     RD_SOURCES,
 )
 from usv_envs.model.sea import SEA_STATES
+from usv_envs.model.sea_states import MAX_SEA_STATE
 from usv_envs.scenarios.base import Scenario
 from usv_envs.scenarios.paper import PaperScenario
 from usv_envs.scenarios.random import (
@@ -61,7 +62,11 @@ class EnvConfig:
     )
     formation: Any = _arg(None, "offsets `[(x, y), ...]` [m], one per vessel; None: line abreast")
     offset_frame: str | None = _arg(None, "`earth` or `path`; None: earth (paper), path (random)")
-    sea_state: str = _arg("paper", "`calm`, `paper`, `paper_literal` or `paper_literal_rad`")
+    sea_state: str | int = _arg(
+        "paper",
+        "`calm`, `paper`, `paper_literal`, `paper_literal_rad`, or a WMO sea-state code 0-6 "
+        "(docs/model.md#sea-states)",
+    )
     sea_scale: float = _arg(1.0, "amplitude factor on the whole sea disturbance")
     # The arguments that set conditions (current_speed, current_direction, actuator_faults):
     # one per row of model/conditions.py::CONDITION_ARGUMENTS.
@@ -240,6 +245,9 @@ class EnvConfig:
         stays finite."""
         check = Checker(self)
         check.integer("n_vessels", 1)
+        if isinstance(self.sea_state, int) and not isinstance(self.sea_state, bool):
+            check.integer("sea_state", 0)
+            check.at_most("sea_state", MAX_SEA_STATE, "the highest WMO code of the table")
         for name, options in self._choices():
             check.choice(name, options)
         for name in ("sea_scale", "sync_gain", *WEIGHT_KEYS):
@@ -292,12 +300,13 @@ class EnvConfig:
     def _choices(self) -> list[tuple[str, Sequence[str]]]:
         choices = [] if isinstance(self.scenario, Scenario) else [("scenario", SCENARIOS)]
         choices += [
-            ("sea_state", list(SEA_STATES)),
             ("model_error", MODEL_ERROR_SIDES),
             ("action_mode", ACTION_MODES),
             ("rd_source", RD_SOURCES),
             ("backend", ("numba", "numpy")),
         ]
+        if not isinstance(self.sea_state, int) or isinstance(self.sea_state, bool):
+            choices.append(("sea_state", [*SEA_STATES, *range(MAX_SEA_STATE + 1)]))
         if self.offset_frame is not None:
             choices.append(("offset_frame", OFFSET_FRAMES))
         if self.render_mode is not None:

@@ -124,7 +124,9 @@ def formation_offsets(cfg: EnvConfig) -> tuple[tuple[float, float], ...]:
 
 def sim_config(cfg: EnvConfig) -> SimConfig:
     """The simulated system of an env config."""
-    calibration, enabled = SEA_STATES[cfg.sea_state]
+    # A WMO code is a condition of every episode (model/conditions.py::argument_conditions):
+    # the named sea is then calm.
+    calibration, enabled = SEA_STATES.get(cfg.sea_state, ("calibrated", False))
     path = scenario_path(cfg)
     offsets = formation_offsets(cfg)
     if cfg.frame == "path":

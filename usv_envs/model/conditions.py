@@ -23,6 +23,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from usv_envs.model.sea_states import MAX_SEA_STATE
+
 MAX_CURRENT_SPEED = 5.0  # [m/s]: the strongest tidal races run at about 4.5 m/s
 MAX_BIAS = 1e9  # [N, N m]: the largest actuator limits accepted (the applied force is clipped)
 MAX_ONSET = 1e7  # [s]: the longest episode accepted
@@ -39,9 +41,21 @@ class Condition(NamedTuple):
     doc: str
     info: str  # the info entry that reports it (in the infos of an env with conditions)
     norm: str = ""  # what the bounds hold if not each entry: the vector's length ("speed")
+    integer: bool = False  # whether each entry must be a whole number (a code)
 
 
 CONDITIONS = (
+    Condition(
+        "sea_state",
+        (1,),
+        -1.0,
+        -1.0,
+        float(MAX_SEA_STATE),
+        "WMO sea-state code 0-6 of the waves (docs/model.md#sea-states), or -1 for the sea "
+        "the env's sea_state name sets",
+        info="sea_state",
+        integer=True,
+    ),
     Condition(
         "current",
         (2,),
@@ -176,6 +190,8 @@ def checked_conditions(values: Any, n_vessels: int, where: str) -> dict[str, np.
             raise ValueError(f"{where}: {name} has shape {value.shape}, expected {shape}")
         if not np.all(np.isfinite(value)):
             raise ValueError(f"{where}: {name} must be finite, got {value.tolist()}")
+        if condition.integer and np.any(value != np.round(value)):
+            raise ValueError(f"{where}: {name} must be whole numbers, got {value.tolist()}")
         size = np.linalg.norm(value) if condition.norm else value
         if np.any(size < condition.low) or np.any(size > condition.high):
             what = f"its {condition.norm}" if condition.norm else "each entry"
@@ -293,7 +309,9 @@ CONDITION_ARGUMENTS = (
 def argument_conditions(cfg: Any) -> dict[str, np.ndarray]:
     """The conditions that the arguments of :data:`CONDITION_ARGUMENTS` (attributes of
     ``cfg``, an EnvConfig) set for every episode."""
+    code = cfg.sea_state if isinstance(cfg.sea_state, int) else -1  # a name: the named sea
     return {
+        "sea_state": np.array([float(code)]),
         "current": current_velocity(cfg.current_speed, cfg.current_direction),
         **faults_of(cfg.actuator_faults, cfg.n_vessels),
     }
