@@ -250,7 +250,7 @@ class BadConditions(Scenario):
     ("values", "message"),
     [
         ([1.0, 2.0], "must return a mapping"),
-        ({"wind": [1.0, 0.0]}, "unknown condition 'wind'"),
+        ({"gusts": [1.0, 0.0]}, "unknown condition 'gusts'"),
         ({"current": [1.0, 0.0, 0.0]}, r"current has shape \(3,\), expected \(2,\)"),
         ({"current": [np.nan, 0.0]}, "current must be finite"),
         ({"current": [6.0, 0.0]}, "its speed must be in"),

@@ -8,14 +8,19 @@ from numba import njit
 
 from usv_envs.core.layout import Block, picker, size_function, views_function
 from usv_envs.core.state import (
+    SEA_SIZE,
+    SEA_TABLE_AT,
     STATE_BLOCKS,
     SeaKernelParams,
     SimState,
     pack_params,
+    sea_row,
     state_size,
     unpack_params,
 )
 from usv_envs.model.params import VesselParams, controller_params
+from usv_envs.model.weather import weather_params
+from usv_envs.model.wind import WindParams
 
 BLOCKS = (Block("a", ("n", 2), "first"), Block("b", (3,), "second"), Block("c", ("n",), "third"))
 views = views_function("example_views", BLOCKS, ("n",), "Example views.")
@@ -71,13 +76,20 @@ def test_packed_parameters_read_back_as_the_records():
         np.array([1.0, 2.0, 3.0]),
         np.array([-1.0, 0.0, 1.0]),
     )
-    packed = pack_params(plant, model, gains, sea)  # the sea's arrays are views of it
-    p, m, g, s = unpack_params(packed)
-    assert p == plant and m == model
+    table = [sea._replace(enabled=False, sqrt_q=sea.sqrt_q + c) for c in range(3)]
+    weather = weather_params(0.1, {"speed_std": 0.2, "time_constant": 50.0})
+    wind = WindParams(c_n=-0.1)
+    # The sea's arrays are views of the packed array.
+    packed = pack_params(plant, model, gains, sea, table, weather, wind)
+    p, m, g, s, w, a = unpack_params(packed)
+    assert p == plant and m == model and w == weather and a == wind
     assert g == gains and isinstance(g.observer, bool) and isinstance(g.rd_source, int)
-    assert s.enabled is True
-    for name in ("phi", "chol", "sqrt_q", "force_gain", "force_bias"):
-        np.testing.assert_array_equal(getattr(s, name), getattr(sea, name))
+    assert s.enabled is True and w.enabled is True
+    rows = [sea_row(packed, SEA_TABLE_AT + c * SEA_SIZE) for c in range(3)]
+    for read, given in zip([s, *rows], [sea, *table], strict=True):
+        assert read.enabled is given.enabled
+        for name in ("phi", "chol", "sqrt_q", "force_gain", "force_bias"):
+            np.testing.assert_array_equal(getattr(read, name), getattr(given, name))
 
 
 def test_vessel_entries_read_per_env_and_per_vessel_blocks_by_name():

@@ -18,7 +18,9 @@ out = []
 faults = {"usv_2": {"thrust_effectiveness": 0.5, "torque_effectiveness": 0.7},
           "usv_1": {"thrust_bias": 200.0, "torque_saturation": 0.6, "onset": 0.5}}
 conditions = {"sea_state": 5, "current_speed": 0.7, "current_direction": 100.0,
-              "actuator_faults": faults}
+              "actuator_faults": faults, "wind_speed": 9.0, "wind_direction": 30.0,
+              "wind_gusts": {"intensity": 0.2, "time_constant": 4.0},
+              "current_variation": {"speed_std": 0.1, "time_constant": 20.0}}
 for kw in ({}, {"scenario": "random", "action_mode": "full"}, conditions):
     env = formation_v0.parallel_env(**kw)
     env.reset(seed=0)

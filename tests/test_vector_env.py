@@ -8,6 +8,10 @@ from usv_envs import FormationVectorEnv, formation_v0
 # The conditions away from their defaults: the exactness tests run with and without them.
 CONDITIONS_ON = {
     "sea_state": 4,
+    "wind_speed": 12.0,
+    "wind_direction": 200.0,
+    "wind_gusts": {"intensity": 0.2, "time_constant": 5.0},
+    "current_variation": {"speed_std": 0.2, "direction_std": 20.0, "time_constant": 30.0},
     "current_speed": 0.8,
     "current_direction": 60.0,
     "actuator_faults": {

@@ -38,6 +38,7 @@ from usv_envs.core.closed_loop import (
     formation_errors,
     rotated,
     sea_samples,
+    update_weather,
 )
 from usv_envs.core.layout import chunk_bounds
 from usv_envs.core.state import (
@@ -63,12 +64,14 @@ from usv_envs.model.control import C, filter_start_field
 from usv_envs.model.observer import lumped_disturbance, observer_estimate
 from usv_envs.model.params import ControllerParams, VesselParams
 from usv_envs.model.paths import offset_path_tangent
+from usv_envs.model.wind import wind_force
 
 # Columns of the kin and record rows (core.state.KIN_FIELDS, RECORD_FIELDS).
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
 _COS_CHI_D, _SIN_CHI_D, _SPEED_FACTOR = KIN["cos_chi_d"], KIN["sin_chi_d"], KIN["speed_factor"]
 _TAU_U, _TAU_R, _CMD_U, _CMD_R = RECORD["tau_u"], RECORD["tau_r"], RECORD["cmd_u"], RECORD["cmd_r"]
 _LUMPED, _HAT, _EXT = RECORD["lumped_u"], RECORD["hat_u"], RECORD["ext_u"]  # u, v, r follow
+_WAVE, _WIND = RECORD["wave_u"], RECORD["wind_u"]
 # Entries of the RK4 state vector (core.state.DYN_FIELDS) and of the controller's outputs.
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
 _MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
@@ -79,13 +82,13 @@ _REF_U, _REF_R, _FILT_DOT0, _FILT_DOT1 = C["tau_u"], C["tau_r"], C["filt_dot0"],
 # The state arrays the body reads, by name (core.state.STATE_BLOCKS).
 _body_state = state_picker(
     "eta", "nu", "mu", "theta", "filt", "sea", "time", "energy", "ctrl", "kin", "record",
-    "segments", "offsets",
+    "segments", "offsets", "current_mean", "wind_mean", "weather",
 )  # fmt: skip
 
 
 @inlined
 def _rk4_stages(
-    plant, model, g, dt, y0, yt, k, sea_force, kin, seg_b, nseg_b, ox, oy, b, i, inputs
+    plant, model, g, wp, dt, y0, yt, k, sea_force, kin, seg_b, nseg_b, ox, oy, b, i, inputs
 ):  # pragma: no cover - compiled
     """The stage derivatives k[0..3] of classical RK4 for vessel i of env b, from y0
     (N_DYN) under the held ``inputs`` (closed_loop.HullInputs); yt is scratch. Returns the
@@ -120,7 +123,7 @@ def _rk4_stages(
             geo = StageGeometry(cp, sp, x_d, y_d, cd, sd, sf)
         row = (stage + 1) // 2
         force = derivative(
-            plant, model, g, yt, geo, inputs, (sea_force[row, 0], sea_force[row, 1],
+            plant, model, g, wp, yt, geo, inputs, (sea_force[row, 0], sea_force[row, 1],
             sea_force[row, 2]), k, stage,
         )  # fmt: skip
         if stage == 0:
@@ -129,11 +132,14 @@ def _rk4_stages(
 
 
 @inlined
-def _record_step(model, g, record, b, i, y0, k, force, inputs):  # pragma: no cover - compiled
+def _record_step(
+    model, g, wp, record, b, i, y0, k, force, sea_force, kin, inputs
+):  # pragma: no cover - compiled
     """The records of vessel i of env b for a physics step from y0 with stage derivatives k:
     the applied and the commanded input, the lumped disturbance the nominal model sees (for
     the commanded input, as the observer does), the observer's estimate of it and the
-    external force at the step start (core.state.RECORD_FIELDS)."""
+    external force at the step start, with its waves' and wind's parts
+    (core.state.RECORD_FIELDS)."""
     tau = inputs.commanded
     record[b, i, _TAU_U], record[b, i, _TAU_R] = inputs.applied
     record[b, i, _CMD_U], record[b, i, _CMD_R] = tau
@@ -142,8 +148,14 @@ def _record_step(model, g, record, b, i, y0, k, force, inputs):  # pragma: no co
     e0, e1, e2 = observer_estimate(model, g, y0[_MU0], y0[_MU1], y0[_MU2], u, v, r)
     record[b, i, _LUMPED], record[b, i, _LUMPED + 1], record[b, i, _LUMPED + 2] = l0, l1, l2
     record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = e0, e1, e2
+    wx, wy = inputs.conditions.wind
+    cx, cy = inputs.conditions.current
+    cp, sp = kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
+    wind = wind_force(wp, wx, wy, cx, cy, cp, sp, u, v)
     for j in range(3):
         record[b, i, _EXT + j] = force[j]
+        record[b, i, _WAVE + j] = sea_force[0, j]
+        record[b, i, _WIND + j] = wind[j]
 
 
 @kernel
@@ -158,11 +170,11 @@ def _advance_range(
     Its helpers are laws (``boundary.inlined``): LLVM inlines them, so passing them the
     arrays costs nothing at run time.
     """
-    plant, model, g, named_sea = unpack_params(params)
+    plant, model, g, named_sea, weather, wp = unpack_params(params)
     n_envs = nseg.shape[0]
     state = state_views(buf, n_envs, n_vessels, max_segments)
     (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
-     seg, offsets) = _body_state(state)  # fmt: skip
+     seg, offsets, current_mean, wind_mean, drift) = _body_state(state)  # fmt: skip
     conditions = condition_views(state)
     work_y, work_k, work_sea = work_views(work, n_envs)
     n = st_eta.shape[1]
@@ -188,6 +200,11 @@ def _advance_range(
             evaluate_env(b, model, g, views, tau_offset, use_reference)
         for step in range(n_steps):
             last = step == n_steps - 1
+            if weather.enabled:  # the current and the wind of this step
+                update_weather(
+                    weather, drift, current_mean, wind_mean, conditions, noise, b,
+                    noise_pos[b] + step,
+                )  # fmt: skip
             for i in range(n):
                 ox, oy = offsets[b, i, 0], offsets[b, i, 1]
                 tau_u = tau_offset[b, i, 0]
@@ -209,11 +226,11 @@ def _advance_range(
                 y0[_MU0], y0[_MU1], y0[_MU2] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[_THETA] = st_theta[b, i]
                 force = _rk4_stages(
-                    plant, model, g, dt, y0, yt, k, sea_force, kin, seg_b, nseg[b], ox, oy,
-                    b, i, inputs,
+                    plant, model, g, wp, dt, y0, yt, k, sea_force, kin, seg_b, nseg[b], ox,
+                    oy, b, i, inputs,
                 )  # fmt: skip
                 if last:  # records of the call's last physics step, at its start
-                    _record_step(model, g, record, b, i, y0, k, force, inputs)
+                    _record_step(model, g, wp, record, b, i, y0, k, force, sea_force, kin, inputs)
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[_X], y0[_Y], y0[_PSI]
@@ -226,7 +243,7 @@ def _advance_range(
             st_time[b] += dt
             evaluate_env(b, model, g, views, tau_offset, use_reference)
         formation_errors(b, g, st_eta, st_theta, seg, nseg, offsets, ctrl)
-        if sea_p.enabled:
+        if sea_p.enabled or weather.enabled:
             noise_pos[b] += n_steps
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from usv_envs.core.state import DYN, KIN, NOISE_AT
+from usv_envs.core.state import CONDITION_NAMES, DYN, KIN, NOISE_AT
 from usv_envs.jit.boundary import inlined
 from usv_envs.model.control import C, reference_control
 from usv_envs.model.dynamics import body_acceleration, earth_velocity_under
@@ -22,9 +22,12 @@ from usv_envs.model.observer import observer_rate
 from usv_envs.model.params import ControllerParams
 from usv_envs.model.paths import base_point, offset_path_frame, offset_point
 from usv_envs.model.sea import sea_advance, wave_force
+from usv_envs.model.weather import gusty_wind, varied_current, weather_step
+from usv_envs.model.wind import wind_force
 
 FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
-_SEA_NOISE = NOISE_AT["sea"]
+_SEA_NOISE, _WEATHER_NOISE = NOISE_AT["sea"], NOISE_AT["weather"]
+_CURRENT, _WIND = CONDITION_NAMES.index("current"), CONDITION_NAMES.index("wind")
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
 _MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
@@ -162,22 +165,27 @@ class HullInputs(NamedTuple):
 
 
 @inlined
-def external_force(y, geo, sea_force):  # pragma: no cover - compiled
+def external_force(wp, y, geo, conditions, sea_force):  # pragma: no cover - compiled
     """The external force on the hull at an RK4 stage [N, N, N m]: the sum of the force laws
     of docs/model.md#external-forces, each a law of the stage's state ``y`` (DYN_FIELDS),
-    its :class:`StageGeometry` ``geo`` and its own record. Today one term: the waves' force
-    (model/sea.py::wave_force), which :func:`sea_samples` evaluates on the sea's own grid
-    (the stage's time falls on it: ``sea_force``). A new force is its law (in
-    usv_envs.model) and one term of this sum."""
-    return sea_force
+    its :class:`StageGeometry` ``geo``, the vessel's ``conditions`` and its own record: the
+    waves' force (model/sea.py::wave_force), which :func:`sea_samples` evaluates on the
+    sea's own grid (the stage's time falls on it: ``sea_force``), and the wind's
+    (model/wind.py::wind_force, record ``wp``). A new force is its law (in usv_envs.model)
+    and one term of this sum."""
+    wx, wy = conditions.wind
+    cx, cy = conditions.current
+    wind = wind_force(wp, wx, wy, cx, cy, geo.cos_psi, geo.sin_psi, y[_U], y[_V])
+    return sea_force[0] + wind[0], sea_force[1] + wind[1], sea_force[2] + wind[2]
 
 
 @inlined
-def derivative(plant, model, g, y, geo, inputs, sea_force, k, stage):  # pragma: no cover
+def derivative(plant, model, g, wp, y, geo, inputs, sea_force, k, stage):  # pragma: no cover
     """Time derivative of the integrated vessel states y (core.state.DYN_FIELDS) into
     k[stage], at the stage's :class:`StageGeometry` ``geo``, under the :class:`HullInputs`
-    ``inputs`` and the waves' force ``sea_force`` (u, v, r) [N, N, N m] at the stage's time.
-    Returns the stage's external force (:func:`external_force`) [N, N, N m].
+    ``inputs`` and the waves' force ``sea_force`` (u, v, r) [N, N, N m] at the stage's time
+    (``wp``: the wind's record). Returns the stage's external force (:func:`external_force`)
+    [N, N, N m].
 
     The observer integrates the commanded input, the hull feels the applied one. u, v are
     velocities through the water: the hull's damping and Coriolis forces act on them, and
@@ -189,7 +197,7 @@ def derivative(plant, model, g, y, geo, inputs, sea_force, k, stage):  # pragma:
     cp, sp, cd, sd = geo.cos_psi, geo.sin_psi, geo.cos_chi_d, geo.sin_chi_d
     tau, applied = inputs.commanded, inputs.applied
     u, v, r = y[_U], y[_V], y[_R]
-    te = external_force(y, geo, sea_force)
+    te = external_force(wp, y, geo, inputs.conditions, sea_force)
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
     m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
     x_e = cd * (y[_X] - geo.x_d) + sd * (y[_Y] - geo.y_d)  # eq. (4)
@@ -228,3 +236,28 @@ def sea_samples(sea_p, sea, noise, b, i, row, sea_force):  # pragma: no cover - 
         sea_force[half + 1, 0], sea_force[half + 1, 1], sea_force[half + 1, 2] = wave_force(
             sea_p, sea[b, i, 0, 1], sea[b, i, 1, 1], sea[b, i, 2, 1]
         )
+
+
+@inlined
+def update_weather(
+    weather, drift, current_mean, wind_mean, conditions, noise, b, row
+):  # pragma: no cover - compiled
+    """Advance env b's slow processes (model/weather.py) by one physics step with the unit
+    normals of noise row ``row`` (its ``weather`` block, vessel 0's row), and write the
+    current and the wind they give for the step into env b's conditions (``conditions``:
+    core.state.condition_views), from the means the conditions set at reset."""
+    e0 = noise[b, row, 0, _WEATHER_NOISE]
+    e1 = noise[b, row, 0, _WEATHER_NOISE + 1]
+    e2 = noise[b, row, 0, _WEATHER_NOISE + 2]
+    set_weather(weather, drift, current_mean, wind_mean, conditions, b)
+    weather_step(weather, drift, b, e0, e1, e2)
+
+
+@inlined
+def set_weather(weather, drift, current_mean, wind_mean, conditions, b):  # pragma: no cover
+    """Env b's current and wind conditions from their means and its processes' state."""
+    current, wind = conditions[_CURRENT], conditions[_WIND]
+    current[b, 0], current[b, 1] = varied_current(
+        current_mean[b, 0], current_mean[b, 1], drift[b, 0], drift[b, 1]
+    )
+    wind[b, 0], wind[b, 1] = gusty_wind(wind_mean[b, 0], wind_mean[b, 1], drift[b, 2])

@@ -15,11 +15,13 @@ from typing import NamedTuple
 import numpy as np
 
 from usv_envs.core.advance import advance, initialise
+from usv_envs.core.closed_loop import set_weather
 from usv_envs.core.state import (
-    NOISE_WIDTH,
+    CONDITION_NAMES,
     RECORD_FIELDS,
     SeaKernelParams,
     SimState,
+    noise_width,
     pack_params,
     work_arrays,
 )
@@ -37,6 +39,8 @@ from usv_envs.model.sea import (
     sea_params,
 )
 from usv_envs.model.sea_states import MAX_SEA_STATE, sea_state_table
+from usv_envs.model.weather import WeatherKernelParams, initial_weather, weather_params
+from usv_envs.model.wind import WindParams
 
 PAPER_OFFSETS = ((0.0, 0.0), (0.0, 100.0), (0.0, -100.0))  # L1, L2, L3 of eq. (29) [m]
 # Sea noise is drawn per env in chunks of about this many bytes: one generator call then
@@ -94,6 +98,8 @@ class SimConfig:
             acts where an env's ``sea_state`` condition is -1.
         sea_states: the wave filters of the WMO codes 0 .. 6 (model/sea_states.py), for the
             envs whose ``sea_state`` condition is a code (same half step).
+        weather: the current's variation and the wind's gusts (model/weather.py, same dt).
+        wind: the air and the hull's windage (model/wind.py).
     """
 
     n_vessels: int = 3
@@ -105,6 +111,8 @@ class SimConfig:
     gains: ControllerParams = field(default_factory=controller_params)
     sea: SeaParams = field(default_factory=lambda: sea_params(0.05))
     sea_states: tuple[SeaParams, ...] = field(default_factory=lambda: sea_state_table(0.05))
+    weather: WeatherKernelParams = field(default_factory=lambda: weather_params(0.05))
+    wind: WindParams = field(default_factory=WindParams)
 
     def __post_init__(self) -> None:
         if self.n_vessels < 1:
@@ -120,6 +128,8 @@ class SimConfig:
         for sea in (self.sea, *self.sea_states):
             if not math.isclose(sea.half_step, 0.5 * self.dt):
                 raise ValueError("sea parameters were discretised for another dt")
+        if not math.isclose(self.weather.step, self.dt):
+            raise ValueError("weather parameters were discretised for another dt")
 
     def sea_kernel(self, sea: SeaParams | None = None) -> SeaKernelParams:
         """``sea`` (the named sea by default) in the form the kernel uses: forces on the
@@ -172,23 +182,30 @@ class FormationSim:
         self._sea = config.sea_kernel() if disturbance is None else disturbance
         self._sea_rows = [config.sea, *config.sea_states]  # row 1 + c: the filter of code c
         table = [config.sea_kernel(sea) for sea in config.sea_states]
-        self._params = pack_params(config.plant, config.model, config.gains, self._sea, table)
-        # Whether the waves act, per env (its sea_state condition's row; set at reset).
-        self._sea_on = np.full(self.n_envs, self._sea.enabled)
-        self._rows_on = np.array([self._sea.enabled] + [s.enabled for s in config.sea_states])
-        self._any_sea = self._sea.enabled
+        self._params = pack_params(
+            config.plant, config.model, config.gains, self._sea, table, config.weather,
+            config.wind,
+        )  # fmt: skip
+        # Whether an env draws noise: its waves act (its sea_state condition's row; set at
+        # reset) or the weather's processes run.
+        self._weather = config.weather
+        self._row_draws = np.array([self._sea.enabled] + [s.enabled for s in config.sea_states])
+        self._row_draws |= self._weather.enabled
+        self._draws = np.full(self.n_envs, self._row_draws[0])
+        self._any_draws = bool(self._row_draws[0])
+        width = noise_width(self._weather.enabled)
         self._active = np.ones(self.n_envs, dtype=np.bool_)
         self._work = work_arrays(self.n_envs)
         self._zero_offset = np.zeros((self.n_envs, self.n_vessels, 2))
-        self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, NOISE_WIDTH))
+        self._no_noise = np.zeros((self.n_envs, 1, self.n_vessels, width))
         self._no_noise_pos = np.zeros(self.n_envs, dtype=np.int64)
         self._no_noise_end = np.full(self.n_envs, np.iinfo(np.int64).max, dtype=np.int64)
         # Per-env noise stream: rows [pos, end) of the buffer are drawn and not yet used. The
         # stream is a fixed sequence of chunk-row draws from the env's generator, consumed
         # in order whatever the step sizes, and restarted at every reset.
-        row_bytes = 8 * NOISE_WIDTH * self.n_vessels
+        row_bytes = 8 * width * self.n_vessels
         self.noise_chunk = max(1, NOISE_CHUNK_BYTES // row_bytes)
-        self._noise = np.zeros((self.n_envs, self.noise_chunk, self.n_vessels, NOISE_WIDTH))
+        self._noise = np.zeros((self.n_envs, self.noise_chunk, self.n_vessels, width))
         self._noise_pos = np.zeros(self.n_envs, dtype=np.int64)
         self._noise_end = np.zeros(self.n_envs, dtype=np.int64)
         self._set_noise_buffers()
@@ -229,7 +246,7 @@ class FormationSim:
                 rng.bit_generator.state = bit_state
         self._noise_pos[:] = saved.noise_pos
         self._noise_end[:] = saved.noise_end
-        self._update_sea_on()
+        self._update_draws()
         self._checkpoint = None
 
     def release(self) -> None:
@@ -289,9 +306,10 @@ class FormationSim:
                 getattr(st, name)[b] = given.get(name, default)
             sea = self._sea_rows[self._sea_row(b)]
             st.sea[b] = initial_sea_state(sea, rngs[k], (self.n_vessels,))
+            self._start_weather(b, rngs[k])
             self._noise_pos[b] = 0
             self._noise_end[b] = 0
-        self._update_sea_on()
+        self._update_draws()
         config = self.config
         if self.parallel:  # numba's threads are started (and sized) before a threaded kernel
             _use_threads(self.num_threads)
@@ -354,13 +372,13 @@ class FormationSim:
         """(noise, noise_pos) for a call of ``n_steps`` physics steps: every active env has
         at least n_steps unread rows, drawn from its own generator when it ran short. Calm
         seas get a zero block (its position never advances)."""
-        if not self._any_sea:
+        if not self._any_draws:
             return self.noise_buffers[:2]
-        # (An env without waves never runs short: _update_sea_on.)
+        # (An env that draws nothing never runs short: _update_draws.)
         if self.n_envs == 1:  # .item(): a numpy scalar read costs twice as much
             if self._noise_end.item() - self._noise_pos.item() >= n_steps or not (
                 active is None or active[0]
-            ):  # (a single env's sea is on here: _any_sea)
+            ):  # (a single env draws here: _any_draws)
                 return self._noise, self._noise_pos
             short = self._env0
         else:
@@ -400,22 +418,33 @@ class FormationSim:
         )
         return self._noise, self._noise_pos
 
+    def _start_weather(self, b: int, rng: np.random.Generator) -> None:
+        """Env b's means from its current and wind conditions, its processes drawn from
+        their stationary distributions, and the current and wind they give at t = 0."""
+        st = self.state
+        st.current_mean[b] = st.current[b]
+        st.wind_mean[b] = st.wind[b]
+        st.weather[b] = initial_weather(self._weather, rng)
+        if self._weather.enabled:
+            conditions = tuple(getattr(st, name) for name in CONDITION_NAMES)
+            set_weather(self._weather, st.weather, st.current_mean, st.wind_mean, conditions, b)
+
     def _sea_row(self, b: int) -> int:
         """Env b's row of _sea_rows: 0 for the named sea, 1 + c for WMO code c."""
         return 1 + int(self.state.sea_state[b, 0])
 
-    def _update_sea_on(self) -> None:
+    def _update_draws(self) -> None:
         rows = 1 + self.state.sea_state[:, 0].astype(np.int64)
-        self._sea_on[:] = self._rows_on[rows]
-        self._any_sea = bool(self._sea_on.any())
-        # An env without waves reads no noise: it never runs short (as the zero block).
-        self._noise_end[~self._sea_on] = np.iinfo(np.int64).max
+        self._draws[:] = self._row_draws[rows]
+        self._any_draws = bool(self._draws.any())
+        # An env that draws no noise never runs short (as the zero block).
+        self._noise_end[~self._draws] = np.iinfo(np.int64).max
         self._set_noise_buffers()
 
     def _set_noise_buffers(self) -> None:
         # An attribute, not a method: the single-env step reads it every step, and only
         # noise_for reallocates the buffer it names.
-        if self._any_sea:
+        if self._any_draws:
             self.noise_buffers = (self._noise, self._noise_pos, self._noise_end)
         else:  # a zero block that never runs short
             self.noise_buffers = (self._no_noise, self._no_noise_pos, self._no_noise_end)

@@ -3,7 +3,7 @@ options."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from usv_envs.model.path_library import PAPER_START, make_path
 from usv_envs.model.paths import Path
 from usv_envs.model.sea import sea_params
 from usv_envs.model.sea_states import sea_state_table
+from usv_envs.model.weather import weather_params
 
 PAPER_ETA0 = (*PAPER_START, 0.0)  # all vessels start here [m, m, rad]
 PAPER_NU0 = (10.0, 0.0, 0.0)  # [m/s, m/s, rad/s]
@@ -45,6 +46,8 @@ def build_config(
     sync_gain: float = 0.0,
     max_thrust: float = MAX_THRUST,
     max_torque: float = MAX_TORQUE,
+    current_variation: Mapping[str, float] | None = None,
+    wind_gusts: Mapping[str, float] | None = None,
     **gains: float,
 ) -> SimConfig:
     """A :class:`SimConfig` from the options of docs/model.md (defaults: the paper scenario).
@@ -64,6 +67,8 @@ def build_config(
         rd_source: ``analytic`` | ``prefilter`` | ``numerical`` (#heading-law).
         sync_gain: coordination gain k_s [1/s] (0 = paper; 0.05 recommended).
         max_thrust, max_torque: actuator limits [N, N m].
+        current_variation, wind_gusts: the current's Gauss-Markov variation and the wind's
+            gusts (model/weather.py; None: off).
         **gains: overrides of :class:`ControllerParams` gains (k_u, lam, k_tr, delta, ...).
     """
     plant, model = model_pair(model_error_side, mass_factor, damping_factor)
@@ -92,6 +97,7 @@ def build_config(
         gains=ctrl,
         sea=sea,
         sea_states=sea_states,
+        weather=weather_params(dt, current_variation, wind_gusts),
     )
 
 

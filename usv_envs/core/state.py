@@ -33,6 +33,8 @@ from usv_envs.model.conditions import CONDITIONS
 from usv_envs.model.control import N_CTRL
 from usv_envs.model.params import ControllerParams, VesselParams
 from usv_envs.model.paths import TABLE_FIELDS
+from usv_envs.model.weather import WeatherKernelParams, weather_params
+from usv_envs.model.wind import WindParams
 
 # Per-physics-step records (written at the start of each step).
 RECORD_FIELDS = (
@@ -49,6 +51,12 @@ RECORD_FIELDS = (
     "ext_r",  # [N m]
     "cmd_u",  # commanded surge force, before the actuators [N]
     "cmd_r",  # commanded yaw moment [N m]
+    "wave_u",  # the waves' part of ext [N]
+    "wave_v",  # [N]
+    "wave_r",  # [N m]
+    "wind_u",  # the wind's part of ext [N]
+    "wind_v",  # [N]
+    "wind_r",  # [N m]
 )
 N_RECORD = len(RECORD_FIELDS)
 # Per-vessel geometry at the current state: written with the controller evaluation and read by
@@ -83,14 +91,23 @@ DYN = column_index(DYN_FIELDS)
 # The unit normals one vessel draws per physics step: the blocks of its row of the noise
 # buffer (B envs, rows, N vessels, NOISE_WIDTH), drawn in this order from its env's
 # generator. A random process of its own (a gust filter, a lossy link) adds a block.
+# The weather block follows only in the rows of a simulation whose slow processes run
+# (noise_width): without them every draw is what it would be without the block.
 NOISE_BLOCKS = (
     Block("sea", (2, 3, 2), "wave filters: half step, axis (u, v, r), filter input [-]"),
+    Block("weather", (3,), "current speed, current direction, gusts (vessel 0's row) [-]"),
 )
-NOISE_WIDTH = record_size(NOISE_BLOCKS)
 NOISE_AT = {
     block.name: sum(record_size((b,)) for b in NOISE_BLOCKS[:k])
     for k, block in enumerate(NOISE_BLOCKS)
 }  # first column of each block
+NOISE_WIDTH = NOISE_AT["weather"]  # a row without the weather block
+
+
+def noise_width(weather: bool) -> int:
+    """The width of a noise row: with the weather block or without it."""
+    return record_size(NOISE_BLOCKS) if weather else NOISE_WIDTH
+
 
 # Columns of the per-vessel kin and record rows (the kernels read them as constants).
 KIN = column_index(KIN_FIELDS)
@@ -119,12 +136,14 @@ PARAM_RECORDS = (
     ("model", VesselParams, _VESSEL_BLOCKS),
     ("gains", ControllerParams, _GAIN_BLOCKS),
     ("sea", SeaKernelParams, SEA_BLOCKS),
+    ("weather", WeatherKernelParams, record_blocks(WeatherKernelParams)),
+    ("wind", WindParams, record_blocks(WindParams)),
 )
 N_VESSEL_PARAMS = record_size(_VESSEL_BLOCKS)
 N_GAINS = record_size(_GAIN_BLOCKS)
-# (plant, model, gains, sea) records from a pack_params array (the sea's arrays are views of
-# it, borrowed: the caller keeps it alive while it uses them). Generated and inlined: a
-# kernel would build, at every cold start, a Python wrapper that boxes the four records.
+# (plant, model, gains, sea, weather, wind) records from a pack_params array (the sea's
+# arrays are views of it, borrowed: the caller keeps it alive while it uses them). Generated
+# and inlined: a kernel would build, at every cold start, a Python wrapper that boxes them.
 unpack_params = records_reader("unpack_params", PARAM_RECORDS)
 
 
@@ -141,6 +160,8 @@ def pack_params(
     gains: ControllerParams,
     sea: SeaKernelParams,
     sea_table: Sequence[SeaKernelParams] = (),
+    weather: WeatherKernelParams | None = None,
+    wind: WindParams | None = None,
 ) -> np.ndarray:
     """Every constant of a kernel call in one float64 array, the records of PARAM_RECORDS
     in order, then the seas of the WMO codes in ``sea_table`` (code 0 first; an env's code
@@ -150,7 +171,10 @@ def pack_params(
     these records); one array argument costs a few tens of ns. The kernel rebuilds the
     records with :func:`unpack_params`.
     """
-    records = {"plant": plant, "model": model, "gains": gains, "sea": sea}
+    weather = weather_params(1.0) if weather is None else weather  # None: no process runs
+    wind = WindParams() if wind is None else wind
+    records = {"plant": plant, "model": model, "gains": gains, "sea": sea, "weather": weather,
+               "wind": wind}  # fmt: skip
     parts = [pack_record(records[n], b) for n, _, b in PARAM_RECORDS]
     parts += [pack_record(row, SEA_BLOCKS) for row in sea_table]
     return np.concatenate(parts)
@@ -173,6 +197,9 @@ STATE_BLOCKS = (
     Block("record", (_B, _N, N_RECORD), "records of the last physics step (RECORD_FIELDS)"),
     Block("segments", (_B, _S, TABLE_FIELDS), "path segment tables (paths.segment_table)"),
     Block("offsets", (_B, _N, 2), "formation offsets [m]"),
+    Block("current_mean", (_B, 2), "the current the conditions set, before its variation [m/s]"),
+    Block("wind_mean", (_B, 2), "the wind the conditions set, before its gusts [m/s]"),
+    Block("weather", (_B, 3), "current speed [m/s] and direction [rad] deviations, gusts [-]"),
     # The conditions a scenario sets at reset (usv_envs.model.conditions), with their defaults.
     *(
         Block(c.name, (_B, *(_N if d == "n_vessels" else d for d in c.shape)), c.doc,

@@ -24,6 +24,7 @@ from usv_envs.model.params import (
 )
 from usv_envs.model.sea import SEA_STATES
 from usv_envs.model.sea_states import MAX_SEA_STATE
+from usv_envs.model.weather import CURRENT_VARIATION_KEYS, GUST_KEYS, check_process
 from usv_envs.scenarios.base import Scenario
 from usv_envs.scenarios.paper import PaperScenario
 from usv_envs.scenarios.random import (
@@ -76,6 +77,16 @@ class EnvConfig:
         )
         vars()[_row.name] = _arg(_row.default, _row.doc)
     del _row
+    current_variation: Any = _arg(
+        None,
+        "the current's first-order Gauss-Markov variation: "
+        '`{"speed_std": 0.1, "direction_std": 10.0, "time_constant": 300.0}` [m/s, deg, s]',
+    )
+    wind_gusts: Any = _arg(
+        None,
+        'first-order gusts along the mean wind: `{"intensity": 0.15, "time_constant": 10.0}` '
+        "(std over the mean speed [-], [s])",
+    )
     model_error: str = _arg(
         "controller", "which side carries the model error: `controller`, `plant`, `none`"
     )
@@ -182,7 +193,8 @@ class EnvConfig:
         fault argument, or a scenario with a ``conditions`` method of its own. The infos of
         such an env report the conditions and the commanded input."""
         overridden = type(self.scenario_object).conditions is not Scenario.conditions
-        return overridden or not at_defaults(argument_conditions(self))
+        varying = self.current_variation is not None or self.wind_gusts is not None
+        return overridden or varying or not at_defaults(argument_conditions(self))
 
     @property
     def cycles(self) -> int:
@@ -264,6 +276,8 @@ class EnvConfig:
             else:
                 check.number(arg.name, arg.low)
                 check.at_most(arg.name, arg.high, arg.unit)
+        check_process(check, "current_variation", CURRENT_VARIATION_KEYS)
+        check_process(check, "wind_gusts", GUST_KEYS)
         check.integer("decimation", 1, optional=True)
         check.integer("num_threads", 1)
         import numba

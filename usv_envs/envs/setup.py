@@ -154,6 +154,8 @@ def sim_config(cfg: EnvConfig) -> SimConfig:
         sync_gain=cfg.sync_gain,
         max_thrust=cfg.max_thrust,
         max_torque=cfg.max_torque,
+        current_variation=cfg.current_variation,
+        wind_gusts=cfg.wind_gusts,
     )
 
 

@@ -24,8 +24,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from usv_envs.model.sea_states import MAX_SEA_STATE
+from usv_envs.model.weather import MAX_CURRENT_SPEED, MAX_WIND_SPEED
 
-MAX_CURRENT_SPEED = 5.0  # [m/s]: the strongest tidal races run at about 4.5 m/s
 MAX_BIAS = 1e9  # [N, N m]: the largest actuator limits accepted (the applied force is clipped)
 MAX_ONSET = 1e7  # [s]: the longest episode accepted
 
@@ -64,6 +64,16 @@ CONDITIONS = (
         MAX_CURRENT_SPEED,
         "ocean current velocity over ground, earth frame (x east, y north) [m/s]",
         info="current",
+        norm="speed",
+    ),
+    Condition(
+        "wind",
+        (2,),
+        0.0,
+        0.0,
+        MAX_WIND_SPEED,
+        "wind velocity over ground at 10 m, earth frame: where the air moves toward [m/s]",
+        info="wind",
         norm="speed",
     ),
     Condition(
@@ -137,6 +147,12 @@ FAULT_KEYS = {
     "onset": ("fault_onset", 0),  # [s]
 }
 STUCK_KEYS = ("thrust_stuck_at", "torque_stuck_at")
+
+
+def wind_velocity(speed: float, direction: float) -> np.ndarray:
+    """The earth-frame wind (x, y) [m/s] of ``speed`` [m/s] coming from ``direction`` [deg,
+    measured like psi: 0 from +x (east), 90 from +y (north)]: it blows toward direction + 180."""
+    return current_velocity(speed, direction + 180.0)
 
 
 def current_velocity(speed: float, direction: float) -> np.ndarray:
@@ -296,6 +312,22 @@ CONDITION_ARGUMENTS = (
         "degrees",
     ),
     ConditionArgument(
+        "wind_speed",
+        0.0,
+        f"mean wind speed at 10 m [m/s], at most {MAX_WIND_SPEED:g}",
+        0.0,
+        MAX_WIND_SPEED,
+        "m/s",
+    ),
+    ConditionArgument(
+        "wind_direction",
+        0.0,
+        "direction the wind comes from [deg], measured like the heading psi",
+        -1e4,
+        1e4,
+        "degrees",
+    ),
+    ConditionArgument(
         "actuator_faults",
         None,
         "per-vessel actuator faults from `onset` [s]: effectiveness and saturation in [0, 1], "
@@ -313,6 +345,7 @@ def argument_conditions(cfg: Any) -> dict[str, np.ndarray]:
     return {
         "sea_state": np.array([float(code)]),
         "current": current_velocity(cfg.current_speed, cfg.current_direction),
+        "wind": wind_velocity(cfg.wind_speed, cfg.wind_direction),
         **faults_of(cfg.actuator_faults, cfg.n_vessels),
     }
 

@@ -62,7 +62,8 @@ N_INFO_VECTOR = _CONDITIONS + N_CONDITION_VALUES
 # Vector entries: (key, first, last + 1) columns of the vector block: the input applied to
 # the hull [N, N m], the lumped disturbance the observer targets, the observer's estimate and
 # the external forces [N, N, N m], the reference controller's input [N, N m], the position
-# [m, earth frame]; with conditions, the input commanded [N, N m] and each condition under
+# [m, earth frame]; with conditions, the input commanded [N, N m], the waves' and the wind's
+# parts of the external force [N, N, N m] and each condition under
 # its row's info key (model/conditions.py::CONDITIONS: the current [m/s, earth frame], the
 # actuators' effectiveness (thrust, torque) [-]).
 INFO_VECTOR_SLICES = (
@@ -76,7 +77,12 @@ INFO_VECTOR_SLICES = (
 
 
 def _condition_slices() -> tuple[tuple[str, int, int], ...]:
-    slices, at = [("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1)], _CONDITIONS
+    slices = [
+        ("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1),
+        ("wave_force", RECORD["wave_u"], RECORD["wave_r"] + 1),  # the parts of
+        ("wind_force", RECORD["wind_u"], RECORD["wind_r"] + 1),  # external_disturbance
+    ]
+    at = _CONDITIONS
     for condition in CONDITIONS:
         width = condition.shape[-1]  # entries per vessel (core.state.condition_values)
         slices.append((condition.info, at, at + width))
