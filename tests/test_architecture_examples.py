@@ -43,6 +43,19 @@ def test_environment_conditions_example_runs(capsys):
     assert "[0.5 1. ]" in capsys.readouterr().out
 
 
+def test_environment_weather_and_randomize_examples_run(capsys):
+    doc = DOC.parent / "environment.md"
+    namespace: dict = {"__name__": "example"}
+    exec(compile(_example("weather", doc), str(doc), "exec"), namespace)
+    info = namespace["info"]
+    assert info["sea_state"].tolist() == [4.0] and np.all(info["wind_force"] != 0.0)
+    namespace = {"__name__": "example"}
+    exec(compile(_example("randomize", doc), str(doc), "exec"), namespace)
+    codes = namespace["infos"]["sea_state"][:, 0, 0]
+    assert set(codes.tolist()) <= {0.0, 1.0, 2.0, 3.0, 4.0, 5.0} and len(set(codes.tolist())) > 1
+    assert "[" in capsys.readouterr().out
+
+
 def test_custom_scenario_example_runs(capsys):
     namespace: dict = {"__name__": "example"}
     exec(compile(_example("scenario"), str(DOC), "exec"), namespace)

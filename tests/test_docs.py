@@ -34,8 +34,11 @@ def generated_blocks(doc: Path = ENV_DOC) -> dict[str, str]:
     names = terms.observation_names(cfg)
     listing = ", ".join(f"`{n}`" for n in names) + f" ({len(names)} entries)\n"
     defaults = {row.weight: getattr(cfg, row.weight) for row in terms.REWARDS}
+    from usv_envs.model.randomize import randomize_table
+
     return {
         "arguments": EnvConfig.arguments_table(),
+        "randomize-table": randomize_table(),
         "observations": listing,
         "observation-table": terms.observation_table(),
         "reward-table": terms.reward_table(defaults),

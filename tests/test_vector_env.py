@@ -12,6 +12,7 @@ CONDITIONS_ON = {
     "wind_direction": 200.0,
     "wind_gusts": {"intensity": 0.2, "time_constant": 5.0},
     "current_variation": {"speed_std": 0.2, "direction_std": 20.0, "time_constant": 30.0},
+    "randomize": {"mass_factor": (0.8, 1.2), "damping_factor": (0.9, 1.1), "wind_speed": (5, 15)},
     "current_speed": 0.8,
     "current_direction": 60.0,
     "actuator_faults": {

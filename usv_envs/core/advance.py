@@ -36,6 +36,7 @@ from usv_envs.core.closed_loop import (
     derivative,
     evaluate_env,
     formation_errors,
+    held_wind,
     rotated,
     sea_samples,
     update_weather,
@@ -62,9 +63,8 @@ from usv_envs.jit.boundary import COUNTED, inlined, jit, kernel
 from usv_envs.model.actuators import applied_input
 from usv_envs.model.control import C, filter_start_field
 from usv_envs.model.observer import lumped_disturbance, observer_estimate
-from usv_envs.model.params import ControllerParams, VesselParams
+from usv_envs.model.params import ControllerParams, VesselParams, plant_scaled
 from usv_envs.model.paths import offset_path_tangent
-from usv_envs.model.wind import wind_force
 
 # Columns of the kin and record rows (core.state.KIN_FIELDS, RECORD_FIELDS).
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
@@ -75,7 +75,10 @@ _WAVE, _WIND = RECORD["wave_u"], RECORD["wind_u"]
 # Entries of the RK4 state vector (core.state.DYN_FIELDS) and of the controller's outputs.
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
 _MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
-_SEA_STATE = CONDITION_NAMES.index("sea_state")  # in condition_views
+# Positions of conditions in condition_views.
+_IN_CONDITIONS = {name: k for k, name in enumerate(CONDITION_NAMES)}
+_C_SEA_STATE, _C_WIND = _IN_CONDITIONS["sea_state"], _IN_CONDITIONS["wind"]
+_C_PLANT_MASS, _C_PLANT_DAMPING = _IN_CONDITIONS["plant_mass"], _IN_CONDITIONS["plant_damping"]
 _REF_U, _REF_R, _FILT_DOT0, _FILT_DOT1 = C["tau_u"], C["tau_r"], C["filt_dot0"], C["filt_dot1"]
 
 
@@ -88,14 +91,14 @@ _body_state = state_picker(
 
 @inlined
 def _rk4_stages(
-    plant, model, g, wp, dt, y0, yt, k, sea_force, kin, seg_b, nseg_b, ox, oy, b, i, inputs
+    plant, model, g, dt, y0, yt, k, sea_force, kin, seg_b, nseg_b, ox, oy, b, i, inputs
 ):  # pragma: no cover - compiled
     """The stage derivatives k[0..3] of classical RK4 for vessel i of env b, from y0
     (N_DYN) under the held ``inputs`` (closed_loop.HullInputs); yt is scratch. Returns the
     external force at the step start (stage 0) [N, N, N m].
 
-    Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the waves' force
-    at t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of sea_force). Stage 0 is at the
+    Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the external force
+    sampled at t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of sea_force). Stage 0 is at the
     current state,
     whose geometry the last controller evaluation left in kin (no trigonometry); the others
     turn cos/sin(psi) by their heading increment and evaluate the offset path
@@ -123,7 +126,7 @@ def _rk4_stages(
             geo = StageGeometry(cp, sp, x_d, y_d, cd, sd, sf)
         row = (stage + 1) // 2
         force = derivative(
-            plant, model, g, wp, yt, geo, inputs, (sea_force[row, 0], sea_force[row, 1],
+            plant, model, g, yt, geo, inputs, (sea_force[row, 0], sea_force[row, 1],
             sea_force[row, 2]), k, stage,
         )  # fmt: skip
         if stage == 0:
@@ -133,7 +136,7 @@ def _rk4_stages(
 
 @inlined
 def _record_step(
-    model, g, wp, record, b, i, y0, k, force, sea_force, kin, inputs
+    model, g, record, b, i, y0, k, force, wave, wind, inputs
 ):  # pragma: no cover - compiled
     """The records of vessel i of env b for a physics step from y0 with stage derivatives k:
     the applied and the commanded input, the lumped disturbance the nominal model sees (for
@@ -148,13 +151,9 @@ def _record_step(
     e0, e1, e2 = observer_estimate(model, g, y0[_MU0], y0[_MU1], y0[_MU2], u, v, r)
     record[b, i, _LUMPED], record[b, i, _LUMPED + 1], record[b, i, _LUMPED + 2] = l0, l1, l2
     record[b, i, _HAT], record[b, i, _HAT + 1], record[b, i, _HAT + 2] = e0, e1, e2
-    wx, wy = inputs.conditions.wind
-    cx, cy = inputs.conditions.current
-    cp, sp = kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI]
-    wind = wind_force(wp, wx, wy, cx, cy, cp, sp, u, v)
     for j in range(3):
         record[b, i, _EXT + j] = force[j]
-        record[b, i, _WAVE + j] = sea_force[0, j]
+        record[b, i, _WAVE + j] = wave[j]
         record[b, i, _WIND + j] = wind[j]
 
 
@@ -184,12 +183,16 @@ def _advance_range(
         if not active[b]:
             continue
         seg_b = seg[b]  # one view per env and call
-        code = conditions[_SEA_STATE][b, 0]  # a WMO code, or -1 for the named sea
+        mass, damping = conditions[_C_PLANT_MASS][b, 0], conditions[_C_PLANT_DAMPING][b, 0]
+        hull = plant if mass == 1.0 and damping == 1.0 else plant_scaled(plant, mass, damping)
+        code = conditions[_C_SEA_STATE][b, 0]  # a WMO code, or -1 for the named sea
         sea_p = named_sea if code < 0.0 else sea_row(params, SEA_TABLE_AT + int(code) * SEA_SIZE)
         y0 = work_y[b, 0]  # RK4 start state (N_DYN)
         yt = work_y[b, 1]  # stage state
         k = work_k[b]  # (4, N_DYN) stage derivatives
-        sea_force = work_sea[b]  # (3, 3) the waves' force at t, t + dt/2, t + dt [N, N, N m]
+        # (3, 3) the external force at t, t + dt/2, t + dt [N, N, N m]: the waves', plus the
+        # wind's held over the step.
+        sea_force = work_sea[b]
         for r in range(3):
             for j in range(3):
                 sea_force[r, j] = 0.0
@@ -205,6 +208,7 @@ def _advance_range(
                     weather, drift, current_mean, wind_mean, conditions, noise, b,
                     noise_pos[b] + step,
                 )  # fmt: skip
+            windy = conditions[_C_WIND][b, 0] != 0.0 or conditions[_C_WIND][b, 1] != 0.0
             for i in range(n):
                 ox, oy = offsets[b, i, 0], offsets[b, i, 1]
                 tau_u = tau_offset[b, i, 0]
@@ -219,18 +223,28 @@ def _advance_range(
                 inputs = HullInputs(
                     (tau_u, tau_r), applied_input(cond, g, st_time[b], tau_u, tau_r), cond
                 )
-                # The waves' force at t, t + dt/2, t + dt.
+                # The external force at t, t + dt/2, t + dt: the waves', then the wind's.
                 sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, sea_force)
                 y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
                 y0[_U], y0[_V], y0[_R] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[_MU0], y0[_MU1], y0[_MU2] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[_THETA] = st_theta[b, i]
+                wave = (sea_force[0, 0], sea_force[0, 1], sea_force[0, 2])
+                wind = (0.0, 0.0, 0.0)
+                if windy:
+                    if not sea_p.enabled:  # no waves: the rows hold the last vessel's wind
+                        for r in range(3):
+                            for j in range(3):
+                                sea_force[r, j] = 0.0
+                    wind = held_wind(
+                        wp, cond, y0, kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], sea_force
+                    )
                 force = _rk4_stages(
-                    plant, model, g, wp, dt, y0, yt, k, sea_force, kin, seg_b, nseg[b], ox,
-                    oy, b, i, inputs,
+                    hull, model, g, dt, y0, yt, k, sea_force, kin, seg_b, nseg[b], ox, oy,
+                    b, i, inputs,
                 )  # fmt: skip
                 if last:  # records of the call's last physics step, at its start
-                    _record_step(model, g, wp, record, b, i, y0, k, force, sea_force, kin, inputs)
+                    _record_step(model, g, record, b, i, y0, k, force, wave, wind, inputs)
                 for j in range(N_DYN):
                     y0[j] += dt / 6.0 * (k[0, j] + 2.0 * k[1, j] + 2.0 * k[2, j] + k[3, j])
                 st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2] = y0[_X], y0[_Y], y0[_PSI]

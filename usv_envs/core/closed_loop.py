@@ -165,27 +165,22 @@ class HullInputs(NamedTuple):
 
 
 @inlined
-def external_force(wp, y, geo, conditions, sea_force):  # pragma: no cover - compiled
+def external_force(y, geo, samples):  # pragma: no cover - compiled
     """The external force on the hull at an RK4 stage [N, N, N m]: the sum of the force laws
-    of docs/model.md#external-forces, each a law of the stage's state ``y`` (DYN_FIELDS),
-    its :class:`StageGeometry` ``geo``, the vessel's ``conditions`` and its own record: the
-    waves' force (model/sea.py::wave_force), which :func:`sea_samples` evaluates on the
-    sea's own grid (the stage's time falls on it: ``sea_force``), and the wind's
-    (model/wind.py::wind_force, record ``wp``). A new force is its law (in usv_envs.model)
-    and one term of this sum."""
-    wx, wy = conditions.wind
-    cx, cy = conditions.current
-    wind = wind_force(wp, wx, wy, cx, cy, geo.cos_psi, geo.sin_psi, y[_U], y[_V])
-    return sea_force[0] + wind[0], sea_force[1] + wind[1], sea_force[2] + wind[2]
+    of docs/model.md#external-forces, as :func:`force_samples` sampled them for the stage's
+    time (``samples``). Each law is a function of the state ``y`` (DYN_FIELDS), the
+    :class:`StageGeometry` ``geo``, the vessel's conditions and its own record; a law of the
+    stage's own state is evaluated here."""
+    return samples
 
 
 @inlined
-def derivative(plant, model, g, wp, y, geo, inputs, sea_force, k, stage):  # pragma: no cover
+def derivative(plant, model, g, y, geo, inputs, sea_force, k, stage):  # pragma: no cover
     """Time derivative of the integrated vessel states y (core.state.DYN_FIELDS) into
     k[stage], at the stage's :class:`StageGeometry` ``geo``, under the :class:`HullInputs`
-    ``inputs`` and the waves' force ``sea_force`` (u, v, r) [N, N, N m] at the stage's time
-    (``wp``: the wind's record). Returns the stage's external force (:func:`external_force`)
-    [N, N, N m].
+    ``inputs`` and the external forces ``sea_force`` (u, v, r) [N, N, N m] sampled for the
+    stage's time (:func:`force_samples`). Returns the stage's external force
+    (:func:`external_force`) [N, N, N m].
 
     The observer integrates the commanded input, the hull feels the applied one. u, v are
     velocities through the water: the hull's damping and Coriolis forces act on them, and
@@ -197,7 +192,7 @@ def derivative(plant, model, g, wp, y, geo, inputs, sea_force, k, stage):  # pra
     cp, sp, cd, sd = geo.cos_psi, geo.sin_psi, geo.cos_chi_d, geo.sin_chi_d
     tau, applied = inputs.commanded, inputs.applied
     u, v, r = y[_U], y[_V], y[_R]
-    te = external_force(wp, y, geo, inputs.conditions, sea_force)
+    te = external_force(y, geo, sea_force)
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
     m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
     x_e = cd * (y[_X] - geo.x_d) + sd * (y[_Y] - geo.y_d)  # eq. (4)
@@ -261,3 +256,20 @@ def set_weather(weather, drift, current_mean, wind_mean, conditions, b):  # prag
         current_mean[b, 0], current_mean[b, 1], drift[b, 0], drift[b, 1]
     )
     wind[b, 0], wind[b, 1] = gusty_wind(wind_mean[b, 0], wind_mean[b, 1], drift[b, 2])
+
+
+@inlined
+def held_wind(wp, conditions, y, cos_psi, sin_psi, samples):  # pragma: no cover - compiled
+    """Add the wind's force (model/wind.py::wind_force) at the step's start state ``y`` and
+    heading (cos_psi, sin_psi) to the three rows of the force ``samples`` (t, t + dt/2,
+    t + dt), held over the step, and return it [N, N, N m]. The wind and the current are
+    those of the step (its start); the load changes with the hull's velocity over seconds,
+    so holding it over a 0.05 s step keeps the stage code free of it (the wind's code inside
+    the four stages slowed a calm step by 3 %, taken or not)."""
+    wx, wy = conditions.wind
+    cx, cy = conditions.current
+    force = wind_force(wp, wx, wy, cx, cy, cos_psi, sin_psi, y[_U], y[_V])
+    for row in range(3):
+        for j in range(3):
+            samples[row, j] += force[j]
+    return force

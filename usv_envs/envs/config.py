@@ -22,6 +22,7 @@ from usv_envs.model.params import (
     OFFSET_FRAMES,
     RD_SOURCES,
 )
+from usv_envs.model.randomize import check_randomize
 from usv_envs.model.sea import SEA_STATES
 from usv_envs.model.sea_states import MAX_SEA_STATE
 from usv_envs.model.weather import CURRENT_VARIATION_KEYS, GUST_KEYS, check_process
@@ -86,6 +87,11 @@ class EnvConfig:
         None,
         'first-order gusts along the mean wind: `{"intensity": 0.15, "time_constant": 10.0}` '
         "(std over the mean speed [-], [s])",
+    )
+    randomize: Any = _arg(
+        None,
+        "per-episode ranges of conditions drawn at each reset (docs/environment.md"
+        '#domain-randomisation): `{"sea_state": (0, 4), "wind_speed": (0.0, 15.0)}`',
     )
     model_error: str = _arg(
         "controller", "which side carries the model error: `controller`, `plant`, `none`"
@@ -193,7 +199,10 @@ class EnvConfig:
         fault argument, or a scenario with a ``conditions`` method of its own. The infos of
         such an env report the conditions and the commanded input."""
         overridden = type(self.scenario_object).conditions is not Scenario.conditions
-        varying = self.current_variation is not None or self.wind_gusts is not None
+        varying = any(
+            getattr(self, name) is not None
+            for name in ("current_variation", "wind_gusts", "randomize")
+        )
         return overridden or varying or not at_defaults(argument_conditions(self))
 
     @property
@@ -278,6 +287,7 @@ class EnvConfig:
                 check.at_most(arg.name, arg.high, arg.unit)
         check_process(check, "current_variation", CURRENT_VARIATION_KEYS)
         check_process(check, "wind_gusts", GUST_KEYS)
+        check_randomize(check, "randomize")
         check.integer("decimation", 1, optional=True)
         check.integer("num_threads", 1)
         import numba

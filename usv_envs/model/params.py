@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from usv_envs.jit.boundary import inline_jitable
+
 # Option codes used by the compiled kernels (strings are the public spelling).
 HEADING_LAWS = ("corrected", "printed")
 RD_SOURCES = ("analytic", "prefilter", "numerical")
@@ -47,6 +49,16 @@ class VesselParams(NamedTuple):
             d33=self.d33 * damping_factor,
             d33q=self.d33q * damping_factor,
         )
+
+
+@inline_jitable
+def plant_scaled(p: VesselParams, mass_factor: float, damping_factor: float) -> VesselParams:
+    """:meth:`VesselParams.scaled` for compiled callers (the per-env plant conditions)."""
+    return VesselParams(
+        p.m11 * mass_factor, p.m22 * mass_factor, p.m33 * mass_factor,
+        p.d11 * damping_factor, p.d11q * damping_factor, p.d22 * damping_factor,
+        p.d22q * damping_factor, p.d33 * damping_factor, p.d33q * damping_factor, p.length,
+    )  # fmt: skip
 
 
 class ControllerParams(NamedTuple):

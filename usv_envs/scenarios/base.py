@@ -20,6 +20,7 @@ from usv_envs.core.sim import default_offsets
 from usv_envs.model.conditions import argument_conditions
 from usv_envs.model.path_library import make_path
 from usv_envs.model.paths import KAPPA, Path
+from usv_envs.model.randomize import randomized_conditions
 
 if TYPE_CHECKING:
     from usv_envs.core.sim import SimConfig
@@ -98,8 +99,9 @@ class Scenario:
         (``usv_envs.CONDITIONS``) to values, for one env; a condition left out takes its
         declared default. Default: what the constructor's arguments of
         ``usv_envs.model.conditions.CONDITION_ARGUMENTS`` (``current_speed``,
-        ``current_direction``, ``actuator_faults``) set, the same in every episode."""
-        return argument_conditions(cfg)
+        ``current_direction``, ``wind_speed``, ``wind_direction``, ``actuator_faults``) and
+        ``sea_state`` set, with the ranges of ``randomize`` drawn from ``rng``."""
+        return {**argument_conditions(cfg), **randomized_conditions(cfg, rng)}
 
     def observation_terms(self, cfg: EnvConfig) -> Sequence[ObservationTerm]:
         """The scenario's own observation entries, after those of the ``observation_terms``

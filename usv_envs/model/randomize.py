@@ -1,0 +1,116 @@
+"""Per-episode domain randomisation: the ``randomize`` argument draws conditions from ranges
+at every reset, from the env's generator (docs/environment.md#domain-randomisation).
+
+Each row of :data:`RANDOMIZED` names a key of ``randomize``, the bounds its range must lie in
+and how a drawn value becomes conditions. Keys are drawn in the rows' order, one uniform
+number each (an integer for the sea-state code), so the same seed gives the same episodes;
+a key left out keeps what the constructor's arguments set.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from usv_envs.model.conditions import BY_NAME, current_velocity, wind_velocity
+from usv_envs.model.sea_states import MAX_SEA_STATE
+from usv_envs.model.weather import MAX_CURRENT_SPEED, MAX_WIND_SPEED
+
+
+class Randomized(NamedTuple):
+    """One key of ``randomize``: a range (low, high) within [lo, hi] [unit]."""
+
+    key: str
+    lo: float
+    hi: float
+    unit: str
+    integer: bool = False
+
+
+RANDOMIZED = (
+    Randomized("sea_state", 0, MAX_SEA_STATE, "WMO code", integer=True),
+    Randomized("current_speed", 0.0, MAX_CURRENT_SPEED, "m/s"),
+    Randomized("current_direction", -1e4, 1e4, "deg, toward"),
+    Randomized("wind_speed", 0.0, MAX_WIND_SPEED, "m/s"),
+    Randomized("wind_direction", -1e4, 1e4, "deg, from"),
+    Randomized("mass_factor", BY_NAME["plant_mass"].low, BY_NAME["plant_mass"].high, "-"),
+    Randomized("damping_factor", BY_NAME["plant_damping"].low, BY_NAME["plant_damping"].high, "-"),
+)
+KEYS = tuple(r.key for r in RANDOMIZED)
+_EXAMPLE = '{"sea_state": (0, 4), "current_speed": (0.0, 1.0), "mass_factor": (0.9, 1.1)}'
+
+
+def check_randomize(check: Any, name: str) -> None:
+    """None, or a mapping of :data:`KEYS` to ranges (low, high), low <= high, within the
+    row's bounds (whole numbers for the sea state)."""
+    value = check.value(name)
+    if value is None:
+        return
+    if not isinstance(value, Mapping):
+        check.fail(name, f"must be None or a mapping of ranges, e.g. {_EXAMPLE}")
+    rows = {r.key: r for r in RANDOMIZED}
+    for key, bounds in value.items():
+        if key not in rows:
+            check.fail(name, f"unknown key {check.short_repr(key)}; keys: {list(KEYS)}")
+        row = rows[key]
+        bounds = check.plain(bounds)
+        if not isinstance(bounds, tuple | list) or len(bounds) != 2:
+            check.fail(name, f"{key} must be a range (low, high)")
+        for number in bounds:
+            kinds = int if row.integer else int | float
+            if isinstance(number, bool) or not isinstance(number, kinds):
+                check.fail(name, f"{key}: {'whole numbers' if row.integer else 'numbers'} only")
+        low, high = bounds
+        if not row.lo <= low <= high <= row.hi:
+            check.fail(name, f"{key} must be a range low <= high in [{row.lo:g}, {row.hi:g}]")
+
+
+def randomized_conditions(cfg: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The conditions one episode draws from ``cfg.randomize`` (nothing without it): the
+    sea-state code, the current, the wind and the plant's mass and damping factors, each
+    key drawn uniformly from its range, the others as the arguments set them."""
+    ranges = cfg.randomize or {}
+    drawn: dict[str, float] = {}
+    for row in RANDOMIZED:
+        if row.key not in ranges:
+            continue
+        low, high = ranges[row.key]
+        if row.integer:
+            drawn[row.key] = float(rng.integers(int(low), int(high) + 1))
+        else:
+            drawn[row.key] = float(rng.uniform(low, high))
+    out: dict[str, np.ndarray] = {}
+    if "sea_state" in drawn:
+        out["sea_state"] = np.array([drawn["sea_state"]])
+    if {"current_speed", "current_direction"} & drawn.keys():
+        speed = drawn.get("current_speed", cfg.current_speed)
+        out["current"] = current_velocity(
+            speed, drawn.get("current_direction", cfg.current_direction)
+        )
+    if {"wind_speed", "wind_direction"} & drawn.keys():
+        speed = drawn.get("wind_speed", cfg.wind_speed)
+        out["wind"] = wind_velocity(speed, drawn.get("wind_direction", cfg.wind_direction))
+    if "mass_factor" in drawn:
+        out["plant_mass"] = np.array([drawn["mass_factor"]])
+    if "damping_factor" in drawn:
+        out["plant_damping"] = np.array([drawn["damping_factor"]])
+    return out
+
+
+def randomize_table() -> str:
+    """The Markdown table of the keys (docs/environment.md#domain-randomisation)."""
+    rows = ["| key | range within | unit | sets |", "|---|---|---|---|"]
+    sets = {
+        "sea_state": "`sea_state` (a whole code, both ends included)",
+        "current_speed": "`current` (with the direction)",
+        "current_direction": "`current` (with the speed)",
+        "wind_speed": "`wind` (with the direction)",
+        "wind_direction": "`wind` (with the speed)",
+        "mass_factor": "`plant_mass`: the true hull's M times it",
+        "damping_factor": "`plant_damping`: the true hull's D(nu) times it",
+    }
+    for r in RANDOMIZED:
+        rows.append(f"| `{r.key}` | [{r.lo:g}, {r.hi:g}] | {r.unit} | {sets[r.key]} |")
+    return "\n".join(rows) + "\n"
