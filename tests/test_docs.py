@@ -17,11 +17,18 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 ENV_DOC = ROOT / "docs" / "environment.md"
 MODEL_DOC = ROOT / "docs" / "model.md"
+REPRODUCTION_DOC = ROOT / "docs" / "reproduction.md"
 README = ROOT / "README.md"
 
 
 def generated_blocks(doc: Path = ENV_DOC) -> dict[str, str]:
     """The generated blocks of ``doc`` by name."""
+    if doc == REPRODUCTION_DOC:
+        from baselines import ladder
+
+        rungs = ladder.ladder()
+        results = ladder.run(True, rungs, 1) + ladder.run(False, rungs, 1)
+        return {"ladder-table": ladder.table(results)}
     if doc == MODEL_DOC:
         from usv_envs.model.conditions import conditions_table
         from usv_envs.model.sea_states import sea_states_table
@@ -57,7 +64,7 @@ def render(text: str, doc: Path = ENV_DOC) -> str:
     return text
 
 
-@pytest.mark.parametrize("doc", [ENV_DOC, MODEL_DOC], ids=lambda p: p.name)
+@pytest.mark.parametrize("doc", [ENV_DOC, MODEL_DOC, REPRODUCTION_DOC], ids=lambda p: p.name)
 def test_generated_doc_tables_match_the_code(doc):
     text = doc.read_text()
     assert render(text, doc) == text, f"docs/{doc.name} is stale: run python tests/test_docs.py"
@@ -120,6 +127,6 @@ def test_model_doc_anchors_cited_in_code_exist():
 
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT))
-    for doc in (ENV_DOC, MODEL_DOC):
+    for doc in (ENV_DOC, MODEL_DOC, REPRODUCTION_DOC):
         doc.write_text(render(doc.read_text(), doc))
         print(f"rewrote {doc.relative_to(ROOT)}")

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 # (torch, SB3) inside its functions, so `usv-envs reproduce` needs neither.
 SUBCOMMANDS = (
     ("reproduce", "baselines.reproduce", "paper scenario, reference controller: metrics, figures"),
+    ("ladder", "baselines.ladder", "reference controller across sea states, currents, winds"),
     ("train", "training.train", "train an SB3 agent (shared policy over vessels)"),
     ("evaluate", "training.evaluate", "score a policy (reference, learned, ...) on scenarios"),
     ("bench", "training.bench", "env throughput, with MPE2 / Pendulum ratios and PPO share"),
