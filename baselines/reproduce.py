@@ -12,13 +12,18 @@ import sys
 import time
 from pathlib import Path as FsPath
 
+import numpy as np
+
 from baselines.figures import save_figures
 from baselines.metrics import finite_or_none, vessel_metrics
 from baselines.policies import ReferencePolicy
 from baselines.rollout import Trajectory, rollout
 from usv_envs import EnvConfig, PaperScenario
 from usv_envs.core.sim_config import PAPER_HORIZON, build_config
+from usv_envs.model.conditions import current_velocity, wind_velocity
 from usv_envs.model.params import MAX_THRUST, MAX_TORQUE
+from usv_envs.model.sea_states import MAX_SEA_STATE
+from usv_envs.model.weather import MAX_CURRENT_SPEED, MAX_WIND_SPEED
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,6 +68,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--heading-law", choices=("corrected", "printed"), default="corrected")
     parser.add_argument("--max-torque", type=float, default=MAX_TORQUE, help="|tau_r| limit [N m]")
     parser.add_argument("--max-thrust", type=float, default=MAX_THRUST, help="|tau_u| limit [N]")
+    parser.add_argument(
+        "--sea-state",
+        type=int,
+        default=None,
+        metavar="CODE",
+        help="WMO sea-state code 0-6 instead of the paper's sea (docs/model.md#sea-states)",
+    )
+    parser.add_argument("--current-speed", type=float, default=0.0, help="[m/s] (default 0)")
+    parser.add_argument(
+        "--current-direction", type=float, default=0.0, help="[deg] the current flows toward"
+    )
+    parser.add_argument("--wind-speed", type=float, default=0.0, help="[m/s] (default 0)")
+    parser.add_argument(
+        "--wind-direction", type=float, default=0.0, help="[deg] the wind comes from"
+    )
     parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
 
 
@@ -83,6 +103,17 @@ def _check(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
         parser.error("--horizon must be at least one step")
     if not (args.sync >= 0 and math.isfinite(args.sync)):
         parser.error(f"--sync must be >= 0 and finite, got {args.sync}")
+    if args.sea_state is not None and not 0 <= args.sea_state <= MAX_SEA_STATE:
+        parser.error(f"--sea-state must be a WMO code 0-{MAX_SEA_STATE}, got {args.sea_state}")
+    for flag, value, limit in (
+        ("--current-speed", args.current_speed, MAX_CURRENT_SPEED),
+        ("--wind-speed", args.wind_speed, MAX_WIND_SPEED),
+    ):
+        if not 0 <= value <= limit:
+            parser.error(f"{flag} must be in [0, {limit:g}] m/s, got {value}")
+    for flag in ("current_direction", "wind_direction"):
+        if not math.isfinite(getattr(args, flag)):
+            parser.error(f"--{flag.replace('_', '-')} must be finite")
 
 
 def config_dict(args: argparse.Namespace) -> dict[str, object]:
@@ -93,7 +124,7 @@ def config_dict(args: argparse.Namespace) -> dict[str, object]:
         "path": args.path,
         "offset_frame": args.offsets,
         "observer": not args.no_observer,
-        "disturbance": not args.no_disturbance,
+        "disturbance": not args.no_disturbance and args.sea_state is None,
         "calibration": args.calibration,
         "model_error_side": args.model_error,
         "sync_gain": args.sync,
@@ -102,6 +133,20 @@ def config_dict(args: argparse.Namespace) -> dict[str, object]:
         "max_thrust": args.max_thrust,
         "max_torque": args.max_torque,
         "control_period": args.dt,
+        "sea_state": args.sea_state,
+        "current_speed": args.current_speed,
+        "current_direction": args.current_direction,
+        "wind_speed": args.wind_speed,
+        "wind_direction": args.wind_direction,
+    }
+
+
+def conditions(args: argparse.Namespace) -> dict[str, np.ndarray]:
+    """The conditions the flags set (docs/model.md#conditions)."""
+    return {
+        "sea_state": np.array([-1.0 if args.sea_state is None else float(args.sea_state)]),
+        "current": current_velocity(args.current_speed, args.current_direction),
+        "wind": wind_velocity(args.wind_speed, args.wind_direction),
     }
 
 
@@ -111,7 +156,7 @@ def run(args: argparse.Namespace) -> tuple[Trajectory, dict[str, object]]:
         dt=args.dt,
         path=args.path,
         offset_frame=args.offsets,
-        disturbance=not args.no_disturbance,
+        disturbance=not args.no_disturbance and args.sea_state is None,
         calibration=args.calibration,
         model_error_side=args.model_error,
         observer=not args.no_observer,
@@ -125,7 +170,7 @@ def run(args: argparse.Namespace) -> tuple[Trajectory, dict[str, object]]:
     # is the one PaperScenario gives the envs.
     task = EnvConfig(n_vessels=config.n_vessels, scenario="paper", path=args.path)
     eta0, nu0 = PaperScenario().initial_state(task, config, config.path, None)
-    traj = rollout(config, args.seed, args.horizon, eta0, nu0, ReferencePolicy())
+    traj = rollout(config, args.seed, args.horizon, eta0, nu0, ReferencePolicy(), conditions(args))
     metrics = {"vessels": vessel_metrics(traj), "config": config_dict(args)}
     return traj, finite_or_none(metrics)
 
@@ -178,7 +223,9 @@ def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     (args.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     written = [] if args.no_figures else save_figures(traj, args.out)
     cfg = metrics["config"]
-    settings = ("path", "offset_frame", "observer", "disturbance", "sync_gain", "dt", "seed")
+    settings = ["path", "offset_frame", "observer", "disturbance", "sync_gain", "dt", "seed"]
+    settings += [k for k in ("sea_state", "current_speed", "wind_speed") if cfg[k]]
+    settings += [k.replace("speed", "direction") for k in settings if k.endswith("_speed")]
     print(
         "Paper scenario: "
         + " ".join(f"{k}={cfg[k]}" for k in settings)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,11 +48,14 @@ def rollout(
     eta0: np.ndarray,
     nu0: np.ndarray,
     policy: Policy,
+    conditions: Mapping[str, np.ndarray] | None = None,
 ) -> Trajectory:
-    """Run one env of ``config`` for ``horizon`` seconds under ``policy`` (full mode)."""
+    """Run one env of ``config`` for ``horizon`` seconds under ``policy`` (full mode), in
+    ``conditions`` (usv_envs.model.conditions; None: the defaults)."""
     rng = np.random.default_rng(seed)
     sim = FormationSim(config, n_envs=1)
-    sim.reset([rng], np.asarray(eta0)[None], np.asarray(nu0)[None])
+    given = None if conditions is None else [conditions]
+    sim.reset([rng], np.asarray(eta0)[None], np.asarray(nu0)[None], conditions=given)
     n_steps = round(horizon / config.dt)
     n = config.n_vessels
     st = sim.state

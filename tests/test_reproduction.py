@@ -67,6 +67,21 @@ def test_printed_heading_law_fails_as_documented():
     assert np.max(np.abs(corrected.c("y_e"))) < 150.0  # only the followers' initial 100 m
 
 
+def test_sea_state_current_and_wind_flags_set_the_conditions():
+    calm, _ = run(_args("--sea-state", "0", "--model-error", "none", "--horizon", "60"))
+    assert not np.any(calm.record[:, :, 8:11])  # ext_u, ext_v, ext_r: no force at all
+    windy, metrics = run(
+        _args("--sea-state", "0", "--wind-speed", "12", "--wind-direction", "90", "--horizon", "60")
+    )
+    assert np.all(windy.record[10:, :, 17] < 0.0)  # wind_v: a wind from +y pushes to -y
+    drift, _ = run(_args("--no-disturbance", "--current-speed", "1", "--current-direction",
+                         "90", "--horizon", "150"))  # fmt: skip
+    still, _ = run(_args("--no-disturbance", "--horizon", "150"))
+    offset, without = (np.mean(np.abs(t.c("y_e")[-200:])) for t in (drift, still))
+    assert offset > 5.0 > 2.5 * without
+    assert metrics["config"]["wind_speed"] == 12.0 and metrics["config"]["sea_state"] == 0
+
+
 @pytest.mark.slow
 def test_reproduce_cli_writes_metrics_and_figures(tmp_path):
     out = tmp_path / "res"
@@ -117,6 +132,10 @@ def test_reproduce_cli_writes_metrics_and_figures(tmp_path):
         ["--sync", "-0.1"],
         ["--seed", "x"],
         ["--horizon", "0"],
+        ["--sea-state", "7"],
+        ["--current-speed", "-1"],
+        ["--wind-speed", "61"],
+        ["--wind-direction", "nan"],
     ],
 )
 def test_reproduce_cli_rejects_bad_flags(cli, argv):
