@@ -43,7 +43,11 @@ def test_each_termination_row_reports_its_code(backend, name):
 
 def test_observation_rows_cover_every_option():
     env = FormationVectorEnv(
-        1, observe_coordination=True, observe_disturbance_estimate=True, lookahead=(0.0, 50.0)
+        1,
+        observe_coordination=True,
+        observe_disturbance_estimate=True,
+        observe_weather=True,
+        lookahead=(0.0, 50.0),
     )
     names = observation_names(env.cfg)
     assert names == env.observation_names and len(names) == env.obs_dim
@@ -59,14 +63,14 @@ def test_row_functions_are_called_with_the_inputs_they_name():
     from usv_envs.terms.tables import ObservationRow
 
     @njit
-    def reads_unknown(wind, b, i, o, k):  # pragma: no cover - not compiled
+    def reads_unknown(gusts, b, i, o, k):  # pragma: no cover - not compiled
         return k
 
     @njit
     def bad_tail(ctrl, b, i):  # pragma: no cover - not compiled
         return 0.0
 
-    with pytest.raises(ValueError, match=r"unknown inputs \['wind'\]"):
+    with pytest.raises(ValueError, match=r"unknown inputs \['gusts'\]"):
         features_kernel._call("obs", 0, ObservationRow(("w",), "", "", reads_unknown), "k")
     with pytest.raises(ValueError, match=r"must end with the parameters"):
         features_kernel._call("obs", 0, ObservationRow(("w",), "", "", bad_tail), "k")

@@ -7,6 +7,7 @@ from usv_envs import FormationVectorEnv, formation_v0
 
 # The conditions away from their defaults: the exactness tests run with and without them.
 CONDITIONS_ON = {
+    "observe_weather": True,  # the sensors of the weather (an observation option)
     "sea_state": 4,
     "wind_speed": 12.0,
     "wind_direction": 200.0,

@@ -127,6 +127,32 @@ def test_a_head_wind_slows_the_formation_and_a_following_wind_speeds_it_up():
     )
 
 
+def test_the_weather_sensors_read_speed_course_and_apparent_wind():
+    from usv_envs.terms.tables import observation_names
+
+    kwargs = {"observe_weather": True, "sea_state": "calm", "action_mode": "full"}
+    env = formation_v0.parallel_env(wind_speed=10.0, wind_direction=90.0, **kwargs)
+    obs, _ = env.reset(seed=0)
+    names = observation_names(env.cfg)
+    plain = formation_v0.parallel_env(sea_state="calm", action_mode="full")
+    assert len(names) == len(observation_names(plain.cfg)) + 6
+    at = {n: obs["usv_0"][k] for k, n in enumerate(names)}
+    # 10 m/s east along the path (the paper's start) with a 10 m/s wind from the north
+    # (port): apparent wind (-10, -10) over the hull, coming from 45 deg off the bow, to port.
+    assert at["speed_over_ground"] == pytest.approx(10 / 8)
+    assert at["sin_course_to_path"] == pytest.approx(0.0, abs=1e-6)
+    assert at["apparent_wind_speed"] == pytest.approx(math.hypot(10, 10) / 20, rel=1e-6)
+    assert at["sin_apparent_wind_angle"] == pytest.approx(math.sqrt(0.5), rel=1e-6)
+    assert at["cos_apparent_wind_angle"] == pytest.approx(math.sqrt(0.5), rel=1e-6)
+    drift = formation_v0.parallel_env(current_speed=1.0, current_direction=90.0, **kwargs)
+    obs, _ = drift.reset(seed=0)
+    at = {n: obs["usv_0"][k] for k, n in enumerate(names)}
+    assert at["speed_over_ground"] == pytest.approx(math.hypot(10, 1) / 8, rel=1e-6)
+    assert at["sin_course_to_path"] == pytest.approx(1 / math.hypot(10, 1), rel=1e-6)
+    # In still air the hull feels its own speed over ground, drift included.
+    assert at["cos_apparent_wind_angle"] == pytest.approx(10 / math.hypot(10, 1), rel=1e-6)
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [

@@ -119,6 +119,11 @@ class EnvConfig:
         vars()[_row.weight] = _arg(_row.default, _row.meaning)
     del _row
     observe_disturbance_estimate: bool = _arg(False, "observations include the observer estimate")
+    observe_weather: bool = _arg(
+        False,
+        "observations include what GNSS and an anemometer measure: speed and course over "
+        "ground, the apparent wind's speed and angle",
+    )
     observe_coordination: bool = _arg(
         False, "observations include path lags, the leader's path rate and speed factors"
     )
@@ -298,7 +303,9 @@ class EnvConfig:
             check.fail("dt", "physics step above 1 s is too coarse for this vessel (0.05 s)")
         check_random_options(check, lambda option: f"random_{option}")
         self._check_random_scenario_options()
-        for name in ("observer", "observe_disturbance_estimate", "observe_coordination"):
+        for name in (
+            "observer", "observe_disturbance_estimate", "observe_coordination", "observe_weather"
+        ):  # fmt: skip
             check.boolean(name)
         check.boolean("diagnostics")
         check.distances("lookahead")

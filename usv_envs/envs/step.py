@@ -176,7 +176,7 @@ action_buffer_size = size_function(ACTION_BLOCKS, ("n_envs", "n_vessels"))
 
 _feature_state = state_picker(
     "eta", "nu", "mu", "theta", "time", "energy", "ctrl", "kin", "record", "segments",
-    "offsets",
+    "offsets", "current", "wind",
 )  # fmt: skip
 
 # env_step's status codes. Both refusals come before any write: the call changed nothing.
@@ -258,9 +258,11 @@ def env_step(
         hi,
     )
     st = state_views(buf, n_envs, n_vessels, max_segments)
-    (eta, nu, mu, theta, time, energy, ctrl, kin, record, seg, offsets) = _feature_state(st)
+    (eta, nu, mu, theta, time, energy, ctrl, kin, record, seg, offsets, current, wind) = (
+        _feature_state(st)
+    )
     energy_rate_since(energy, energy_prev, inv_period, energy_rate)
-    state = FeatureState(eta, nu, mu, ctrl, theta, seg, nseg, offsets)
+    state = FeatureState(eta, nu, mu, ctrl, theta, seg, nseg, offsets, current, wind)
     actions = FeatureActions(last_action, energy_rate, change)
     compute_features(state, actions, features, (obs, terms, reason, vessel), lo, hi)
     if info_terms >= 0:

@@ -32,6 +32,7 @@ from usv_envs.terms.rows import (
     SURGE_ERR_SCALE,
     U_SCALE,
     V_SCALE,
+    WIND_SCALE,
     FeatureActions,
     FeatureState,
 )
@@ -242,12 +243,32 @@ class Features:
                 [sim.ctrl("tau_hat_u"), sim.ctrl("tau_hat_v"), sim.ctrl("tau_hat_r")], -1
             )
             parts.append(hat / DIST_SCALE)
+        if cfg.observe_weather:
+            parts.append(self._weather(sim, cos_p, sin_p))
         if cfg.action_mode == "residual":
             parts.append(sim.reference_tau / self._limits)
         obs = np.concatenate(parts, axis=-1)
         np.nan_to_num(obs, copy=False, nan=0.0, posinf=OBS_LIMIT, neginf=-OBS_LIMIT)
         np.clip(obs, -OBS_LIMIT, OBS_LIMIT, out=obs)
         return obs.astype(np.float32)
+
+    @staticmethod
+    def _weather(sim: FormationSim, cos_p: np.ndarray, sin_p: np.ndarray) -> np.ndarray:
+        """The observe_weather entries (terms.rows.obs_weather), (B, N, 6)."""
+        st = sim.state
+        u, v = st.nu[..., 0], st.nu[..., 1]
+        vx = cos_p * u - sin_p * v + st.current[:, None, 0]
+        vy = sin_p * u + cos_p * v + st.current[:, None, 1]
+        course = np.arctan2(vy, vx) - sim.ctrl("chi_d")
+        ax, ay = st.wind[:, None, 0] - vx, st.wind[:, None, 1] - vy
+        a_u, a_v = cos_p * ax + sin_p * ay, -sin_p * ax + cos_p * ay
+        apparent = np.hypot(a_u, a_v)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sin_a = np.where(apparent > 0.0, -a_v / apparent, 0.0)
+            cos_a = np.where(apparent > 0.0, -a_u / apparent, 0.0)
+        entries = [np.hypot(vx, vy) / U_SCALE, np.sin(course), np.cos(course),
+                   apparent / WIND_SCALE, sin_a, cos_a]  # fmt: skip
+        return np.stack(entries, axis=-1)
 
     # ------------------------------------------------------------------ rewards
     def rewards(

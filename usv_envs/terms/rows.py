@@ -37,6 +37,7 @@ R_SCALE = 0.5  # yaw rate [rad/s]
 SURGE_ERR_SCALE = 2.0  # surge error [m/s]
 KAPPA_SCALE = 200.0  # curvature x 200 m (the paper's radius) [-]
 DIST_SCALE = np.array([1000.0, 1000.0, 10000.0])  # observer estimate [N, N, N m]
+WIND_SCALE = 20.0  # apparent wind speed [m/s]
 OBS_LIMIT = 10.0  # every observation is clipped to [-10, 10]
 # Reward scales: each error term is -w * min(error / scale, REWARD_CLIP).
 REWARD_ERR_SCALE = 10.0  # [m]
@@ -61,6 +62,7 @@ SCALES = (
     ("dist_u", DIST_SCALE[0]),  # the three observer estimates follow one another
     ("dist_v", DIST_SCALE[1]),
     ("dist_r", DIST_SCALE[2]),
+    ("wind", WIND_SCALE),
     ("obs_limit", OBS_LIMIT),
     ("reward_err", REWARD_ERR_SCALE),
     ("reward_speed", REWARD_SPEED_SCALE),
@@ -89,7 +91,7 @@ _S_SURGE_ERR, _S_KAPPA, _S_DIST_U = (
 )
 _S_REWARD_ERR, _S_REWARD_SPEED = SCALE_INDEX["reward_err"], SCALE_INDEX["reward_speed"]
 _S_REWARD_CLIP, _S_SPIN_OUT = SCALE_INDEX["reward_clip"], SCALE_INDEX["spin_out"]
-_S_OVERSPEED = SCALE_INDEX["overspeed"]
+_S_OVERSPEED, _S_WIND = SCALE_INDEX["overspeed"], SCALE_INDEX["wind"]
 _S_PROGRESS_MIN, _S_PROGRESS_MAX = SCALE_INDEX["progress_min"], SCALE_INDEX["progress_max"]
 
 
@@ -104,6 +106,8 @@ class FeatureState(NamedTuple):
     segments: Any
     n_segments: Any
     offsets: Any
+    current: Any
+    wind: Any
 
 
 class FeatureActions(NamedTuple):
@@ -125,6 +129,8 @@ INPUTS = (
     ("ctrl", "state.ctrl", "(B, N, N_CTRL) reference controller at the current state"),
     ("theta", "state.theta", "(B, N) path parameters [m]"),
     ("offsets", "state.offsets", "(B, N, 2) formation offsets [m]"),
+    ("current", "state.current", "(B, 2) the current acting now, earth frame [m/s]"),
+    ("wind", "state.wind", "(B, 2) the wind acting now, earth frame [m/s]"),
     ("lookahead", "constants.lookahead", "(L,) preview distances [m]"),
     ("last_action", "actions.last_action", "(B, N, 2) previous actions [-]"),
     ("energy_rate", "actions.energy_rate", "(B, N) mean normalised effort over the step [-]"),
@@ -276,6 +282,30 @@ def obs_disturbance_estimate(ctrl, scales, lim, b, i, o, k):  # pragma: no cover
     for j in range(3):
         o[k + j] = clipped(ctrl[b, i, _HU + j] / scales[_S_DIST_U + j], lim)
     return k + 3
+
+
+@jit(inline="always")
+def obs_weather(
+    nu, ctrl, current, wind, cos_psi, sin_psi, scales, lim, b, i, o, k
+):  # pragma: no cover - compiled
+    """What a GNSS receiver and an anemometer on board measure: the speed over ground, the
+    course over ground relative to the path tangent, and the apparent wind's speed and the
+    angle it comes from off the bow (positive to port); (0, 0) for the angle in still air."""
+    c, s = cos_psi[i], sin_psi[i]
+    u, v = nu[b, i, 0], nu[b, i, 1]
+    vx = c * u - s * v + current[b, 0]  # velocity over ground [m/s]
+    vy = s * u + c * v + current[b, 1]
+    course = math.atan2(vy, vx) - ctrl[b, i, _CHID]
+    ax, ay = wind[b, 0] - vx, wind[b, 1] - vy  # the air over the hull, earth frame [m/s]
+    a_u, a_v = c * ax + s * ay, -s * ax + c * ay
+    apparent = math.hypot(a_u, a_v)
+    o[k] = clipped(math.hypot(vx, vy) / scales[_S_U], lim)
+    o[k + 1] = clipped(math.sin(course), lim)
+    o[k + 2] = clipped(math.cos(course), lim)
+    o[k + 3] = clipped(apparent / scales[_S_WIND], lim)
+    o[k + 4] = -a_v / apparent if apparent > 0.0 else 0.0  # it comes from -a
+    o[k + 5] = -a_u / apparent if apparent > 0.0 else 0.0
+    return k + 6
 
 
 @jit(inline="always")

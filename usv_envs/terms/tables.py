@@ -26,6 +26,7 @@ OPTIONS = {
         lambda cfg: bool(cfg.observe_disturbance_estimate),
         "observe_dist",
     ),
+    "observe_weather": (lambda cfg: bool(cfg.observe_weather), "observe_weather"),
     "residual": (lambda cfg: cfg.action_mode == "residual", "residual"),
 }
 # The features' constants, declared once and read by name (Features.constants builds them, the
@@ -47,6 +48,7 @@ FeatureConstants.__doc__ = (
 _WHEN = {
     "observe_coordination": "`observe_coordination`",
     "observe_disturbance_estimate": "`observe_disturbance_estimate`",
+    "observe_weather": "`observe_weather`",
     "residual": '`action_mode="residual"`',
 }
 
@@ -139,6 +141,21 @@ OBSERVATIONS = (
         "/ {:g} kN, {:g} kN, {:g} kN m".format(*(tk.DIST_SCALE / 1000.0)),
         tk.obs_disturbance_estimate,
         "observe_disturbance_estimate",
+    ),
+    ObservationRow(
+        (
+            "speed_over_ground",
+            "sin_course_to_path",
+            "cos_course_to_path",
+            "apparent_wind_speed",
+            "sin_apparent_wind_angle",
+            "cos_apparent_wind_angle",
+        ),
+        "speed and course (to the path tangent) over ground; the apparent wind's speed and "
+        "the angle it comes from off the bow",
+        f"/ {tk.U_SCALE:g} m/s, -, / {tk.WIND_SCALE:g} m/s, -",
+        tk.obs_weather,
+        "observe_weather",
     ),
     ObservationRow(
         ("reference_thrust", "reference_torque"),
