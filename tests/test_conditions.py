@@ -305,6 +305,32 @@ def test_condition_arguments_reach_every_env_kind():
     )
 
 
+WEATHER = {
+    "sea_state": 3,
+    "wind_speed": 8.0,
+    "wind_gusts": {"intensity": 0.1, "time_constant": 5.0},
+    "current_variation": {"speed_std": 0.1, "time_constant": 60.0},
+    "randomize": {"mass_factor": (0.9, 1.1)},
+    "observe_weather": True,
+}
+
+
+@pytest.mark.parametrize("env_id", ["usv_envs/USVPathFollowing-v0", "usv_envs/USVFormation-v0"])
+def test_the_sea_current_and_wind_reach_the_gymnasium_ids(env_id):
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id, **WEATHER)
+    check_env(env.unwrapped, skip_render_check=True)
+    _, info = env.reset(seed=0)
+    info = info["agents"]["usv_0"] if "agents" in info else info  # the formation's per agent
+    assert info["sea_state"].tolist() == [3.0] and 0.9 <= info["plant_mass"][0] <= 1.1
+    for _ in range(5):
+        *_, info = env.step(env.action_space.sample())
+    info = info["agents"]["usv_0"] if "agents" in info else info
+    assert np.all(np.isfinite(info["wind_force"])) and np.any(info["wave_force"])
+
+
 def test_a_fresh_state_holds_every_condition_at_its_default():
     sim = usv_envs.FormationSim(usv_envs.SimConfig(), n_envs=2)
     for condition in CONDITIONS:

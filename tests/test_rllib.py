@@ -36,6 +36,20 @@ TINY = {
 }
 
 
+@pytest.mark.skipif(not HAS_RLLIB, reason='needs the rllib extra: pip install -e ".[rllib]"')
+def test_the_rllib_env_takes_the_sea_current_and_wind():
+    from training.rllib_env import FormationMultiAgentEnv
+
+    config = {"sea_state": 5, "wind_speed": 12.0, "current_speed": 0.5,
+              "randomize": {"sea_state": (2, 4)}, "observe_weather": True}  # fmt: skip
+    env = FormationMultiAgentEnv(config)
+    obs, _ = env.reset(seed=0)
+    assert env.env.sim.state.sea_state[0, 0] in (2.0, 3.0, 4.0)
+    for _ in range(3):
+        obs, rewards, *_ = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    assert all(np.all(np.isfinite(o)) for o in obs.values()) and len(rewards) == 3
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not HAS_RLLIB, reason='needs the rllib extra: pip install -e ".[rllib]"')
 def test_two_iterations_on_one_env_runner_then_evaluate(cli, tmp_path):

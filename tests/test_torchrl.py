@@ -55,6 +55,20 @@ def test_rollout_follows_the_parallel_env_across_episode_ends():
                 obs, _ = par.reset()
 
 
+def test_the_weather_reaches_the_torchrl_env():
+    weather = {"sea_state": 4, "wind_speed": 10.0, "randomize": {"current_speed": (0.0, 1.0)},
+               "observe_weather": True}  # fmt: skip
+    env = FormationTorchRLEnv(2, max_cycles=4, **weather)
+    check_env_specs(env, seed=0)
+    env.set_seed(3)
+    steps = env.rollout(3, break_when_any_done=False)
+    par = formation_v0.parallel_env(max_cycles=4, **weather)
+    obs, _ = par.reset(seed=4)  # sub-env 1
+    np.testing.assert_array_equal(
+        steps["agents", "observation"][1, 0].numpy(), np.stack(list(obs.values()))
+    )
+
+
 def test_partial_reset_of_a_running_sub_env():
     env = FormationTorchRLEnv(2, scenario="random", max_cycles=100)
     env.set_seed(0)
