@@ -53,10 +53,12 @@ def test_envs_run_as_plain_python_with_the_compiled_numbers(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_plain_numba_fallback_gives_the_compiled_numbers(tmp_path):
+def test_the_plain_numba_fallback_gives_the_compiled_numbers(tmp_path, request):
     compiled = _run(tmp_path / "jit.npy")
-    # NUMBA_CACHE_DIR keeps the compilation out of the user's cache.
-    cache = tmp_path / "cache"
+    # NUMBA_CACHE_DIR keeps the compilation out of the user's cache, in pytest's cache
+    # folder: a second run of the suite finds the plain kernels compiled (the package's stamp
+    # keys them, as it does the compiled ones), a first one compiles them all.
+    cache = request.config.cache.mkdir("usv_envs_plain_numba")
     plain = _run(tmp_path / "plain.npy", USV_ENVS_PLAIN_NUMBA="1", NUMBA_CACHE_DIR=str(cache))
     np.testing.assert_array_equal(plain, compiled)
     assert any((cache / "usv_envs-plain").rglob("*.nbi")), "the plain kernels have their own cache"
