@@ -53,11 +53,15 @@ _HEADING, _SPEED, _SOG, _ENERGY = (
 )
 # Every scalar key of a step's info, in the column order of the gathered array.
 INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
-# InfoGatherer's vector block per vessel: the simulator's record (RECORD_FIELDS), the
-# reference input and the position, then, only in the block of an env that has conditions
-# (EnvConfig.has_conditions), each condition's entries for the vessel (condition_values).
-_REF, _POS = N_RECORD, N_RECORD + 2
-_CONDITIONS = N_RECORD + 4
+# InfoGatherer's vector block per vessel: the simulator's record (RECORD_FIELDS) up to the
+# external force, the reference input and the position, then, only in the block of an env
+# that has conditions (EnvConfig.has_conditions), the rest of the record (the commanded
+# input, the external force's parts) and each condition's entries for the vessel
+# (condition_values). An env without conditions copies no column it does not report.
+_BASE = RECORD["ext_r"] + 1  # the record's columns every env reports
+_REF, _POS = _BASE, _BASE + 2
+_REST = _BASE + 4  # with conditions: record column c at _REST + c - _BASE
+_CONDITIONS = _REST + N_RECORD - _BASE
 N_INFO_VECTOR = _CONDITIONS + N_CONDITION_VALUES
 # Vector entries: (key, first, last + 1) columns of the vector block: the input applied to
 # the hull [N, N m], the lumped disturbance the observer targets, the observer's estimate and
@@ -77,10 +81,13 @@ INFO_VECTOR_SLICES = (
 
 
 def _condition_slices() -> tuple[tuple[str, int, int], ...]:
+    def rest(first: str, last: str) -> tuple[int, int]:
+        return _REST + RECORD[first] - _BASE, _REST + RECORD[last] + 1 - _BASE
+
     slices = [
-        ("tau_commanded", RECORD["cmd_u"], RECORD["cmd_r"] + 1),
-        ("wave_force", RECORD["wave_u"], RECORD["wave_r"] + 1),  # the parts of
-        ("wind_force", RECORD["wind_u"], RECORD["wind_r"] + 1),  # external_disturbance
+        ("tau_commanded", *rest("cmd_u", "cmd_r")),
+        ("wave_force", *rest("wave_u", "wave_r")),  # the parts of external_disturbance
+        ("wind_force", *rest("wind_u", "wind_r")),
     ]
     at = _CONDITIONS
     for condition in CONDITIONS:
@@ -118,11 +125,13 @@ def gather_info(
     for b in range(ctrl.shape[0]):
         for i in range(ctrl.shape[1]):
             v = out_vec[b, i]
-            for k in range(n_rec):
+            for k in range(_BASE):
                 v[k] = record[b, i, k]
             v[_REF], v[_REF + 1] = ctrl[b, i, _TAU_U], ctrl[b, i, _TAU_R]
             v[_POS], v[_POS + 1] = eta[b, i, 0], eta[b, i, 1]
             if with_conditions:
+                for k in range(_BASE, n_rec):
+                    v[_REST + k - _BASE] = record[b, i, k]
                 values = condition_values(conditions, b, i)
                 for k in range(N_CONDITION_VALUES):
                     v[_CONDITIONS + k] = values[k]
