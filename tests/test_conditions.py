@@ -331,6 +331,33 @@ def test_the_sea_current_and_wind_reach_the_gymnasium_ids(env_id):
     assert np.all(np.isfinite(info["wind_force"])) and np.any(info["wave_force"])
 
 
+class SetsConditions(Scenario):
+    """A scenario with a conditions method of its own (the defaults, as it happens)."""
+
+    def conditions(self, cfg, env_index, rng):
+        return {}
+
+
+def test_infos_report_the_conditions_an_env_can_move_and_their_record_entries():
+    def keys(**kw):
+        env = formation_v0.parallel_env(**kw)
+        _, infos = env.reset(seed=0)
+        *_, step_infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+        assert step_infos["usv_0"].keys() == infos["usv_0"].keys()
+        return set(infos["usv_0"])
+
+    plain = keys()
+    windy = keys(wind_speed=6.0)
+    assert windy - plain == {"wind", "wave_force", "wind_force"}
+    faulty = keys(actuator_faults={"usv_1": {"torque_saturation": 0.5}})
+    assert faulty - plain == {"tau_commanded", "actuator_saturation"}
+    every = keys(scenario=SetsConditions())
+    assert every - plain == {
+        "tau_commanded", "wave_force", "wind_force",
+        *(c.info for c in CONDITIONS),
+    }  # fmt: skip
+
+
 def test_a_fresh_state_holds_every_condition_at_its_default():
     sim = usv_envs.FormationSim(usv_envs.SimConfig(), n_envs=2)
     for condition in CONDITIONS:
@@ -438,6 +465,17 @@ def test_condition_arguments_are_declared_once():
     def has(**kw):
         return EnvConfig.from_kwargs(kw, fixed={}).has_conditions
 
+    def reported(**kw):
+        return EnvConfig.from_kwargs(kw, fixed={}).reported_conditions
+
+    assert reported(wind_speed=5.0, sea_state=2) == ("sea_state", "wind")
+    assert reported(current_variation={"speed_std": 0.1, "time_constant": 9.0}) == ("current",)
+    assert reported(randomize={"mass_factor": (0.9, 1.0), "wind_direction": (0, 9)}) == (
+        "wind",
+        "plant_mass",
+    )
+    assert reported(actuator_faults={"usv_1": {"thrust_bias": 9.0}}) == ("bias",)
+    assert reported(scenario=SetsConditions()) == usv_envs.model.conditions.CONDITION_NAMES
     assert not has() and not has(current_direction=45.0)
     assert not has(actuator_faults={"usv_1": {"thrust_effectiveness": 1.0}})
     assert has(current_speed=0.5) and has(actuator_faults={"usv_1": {"torque_effectiveness": 0.0}})

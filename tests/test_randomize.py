@@ -55,7 +55,7 @@ def test_a_key_left_out_keeps_the_arguments_value():
     _, infos = env.reset(seed=0)
     np.testing.assert_allclose(infos["usv_0"]["current"], current_velocity(0.5, 90.0))
     np.testing.assert_allclose(infos["usv_0"]["wind"], wind_velocity(4.0, 0.0))
-    assert infos["usv_0"]["sea_state"].tolist() == [-1.0]  # the named paper sea
+    assert "sea_state" not in infos["usv_0"]  # the named paper sea, in every episode
 
 
 def test_sub_envs_draw_what_single_envs_seeded_seed_plus_b_draw():

@@ -12,7 +12,12 @@ import numpy as np
 
 from usv_envs.config_checks import Checker, ConfigError, plain, short_repr
 from usv_envs.envs.setup import scenario_episode_time, scenario_frame, scenario_of
-from usv_envs.model.conditions import CONDITION_ARGUMENTS, argument_conditions, at_defaults
+from usv_envs.model.conditions import (
+    CONDITION_ARGUMENTS,
+    CONDITION_NAMES,
+    argument_conditions,
+    at_defaults,
+)
 from usv_envs.model.params import (
     DAMPING_FACTOR,
     MASS_FACTOR,
@@ -22,7 +27,7 @@ from usv_envs.model.params import (
     OFFSET_FRAMES,
     RD_SOURCES,
 )
-from usv_envs.model.randomize import check_randomize
+from usv_envs.model.randomize import check_randomize, randomized_names
 from usv_envs.model.sea import SEA_STATES
 from usv_envs.model.sea_states import MAX_SEA_STATE
 from usv_envs.model.weather import CURRENT_VARIATION_KEYS, GUST_KEYS, check_process
@@ -199,16 +204,25 @@ class EnvConfig:
         return type(self.scenario_object) not in (PaperScenario, RandomScenario)
 
     @property
+    def reported_conditions(self) -> tuple[str, ...]:
+        """The conditions an episode can move away from their defaults, whose entries the
+        infos report: all of them with a scenario's own ``conditions`` method, else those
+        the arguments set (a sea-state code, a current, a wind, a fault) or vary
+        (``current_variation``, ``wind_gusts``, ``randomize``)."""
+        if type(self.scenario_object).conditions is not Scenario.conditions:
+            return CONDITION_NAMES
+        conditions = argument_conditions(self)
+        names = {name for name, value in conditions.items() if not at_defaults({name: value})}
+        names |= {"current"} if self.current_variation is not None else set()
+        names |= {"wind"} if self.wind_gusts is not None else set()
+        names |= randomized_names(self.randomize)
+        return tuple(name for name in CONDITION_NAMES if name in names)
+
+    @property
     def has_conditions(self) -> bool:
-        """Whether an episode can have a condition away from its default: a current or a
-        fault argument, or a scenario with a ``conditions`` method of its own. The infos of
-        such an env report the conditions and the commanded input."""
-        overridden = type(self.scenario_object).conditions is not Scenario.conditions
-        varying = any(
-            getattr(self, name) is not None
-            for name in ("current_variation", "wind_gusts", "randomize")
-        )
-        return overridden or varying or not at_defaults(argument_conditions(self))
+        """Whether an episode can have a condition away from its default
+        (:attr:`reported_conditions`)."""
+        return bool(self.reported_conditions)
 
     @property
     def cycles(self) -> int:

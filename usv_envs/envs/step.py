@@ -332,7 +332,7 @@ class StepPipeline:
         # last_action, tau, change, energy_prev, energy_rate: views of one buffer (one kernel
         # argument instead of five); _bind cuts them.
         self._action_buf = np.zeros(action_buffer_size(b, n))
-        self.info = InfoGatherer(b, n, features.custom.reward_keys, cfg.has_conditions)
+        self.info = InfoGatherer(b, n, features.custom.reward_keys, cfg.reported_conditions)
         self._fused = features.backend == "numba" and not sim.parallel
         self._n_terms = len(REWARD_TERMS)  # reward columns of the info scalars
         self._constants = pack_step_constants(

@@ -26,17 +26,19 @@ class Randomized(NamedTuple):
     lo: float
     hi: float
     unit: str
+    condition: str  # the condition it sets
     integer: bool = False
 
 
+_MASS, _DAMPING = BY_NAME["plant_mass"], BY_NAME["plant_damping"]
 RANDOMIZED = (
-    Randomized("sea_state", 0, MAX_SEA_STATE, "WMO code", integer=True),
-    Randomized("current_speed", 0.0, MAX_CURRENT_SPEED, "m/s"),
-    Randomized("current_direction", -1e4, 1e4, "deg, toward"),
-    Randomized("wind_speed", 0.0, MAX_WIND_SPEED, "m/s"),
-    Randomized("wind_direction", -1e4, 1e4, "deg, from"),
-    Randomized("mass_factor", BY_NAME["plant_mass"].low, BY_NAME["plant_mass"].high, "-"),
-    Randomized("damping_factor", BY_NAME["plant_damping"].low, BY_NAME["plant_damping"].high, "-"),
+    Randomized("sea_state", 0, MAX_SEA_STATE, "WMO code", "sea_state", integer=True),
+    Randomized("current_speed", 0.0, MAX_CURRENT_SPEED, "m/s", "current"),
+    Randomized("current_direction", -1e4, 1e4, "deg, toward", "current"),
+    Randomized("wind_speed", 0.0, MAX_WIND_SPEED, "m/s", "wind"),
+    Randomized("wind_direction", -1e4, 1e4, "deg, from", "wind"),
+    Randomized("mass_factor", _MASS.low, _MASS.high, "-", "plant_mass"),
+    Randomized("damping_factor", _DAMPING.low, _DAMPING.high, "-", "plant_damping"),
 )
 KEYS = tuple(r.key for r in RANDOMIZED)
 _EXAMPLE = '{"sea_state": (0, 4), "current_speed": (0.0, 1.0), "mass_factor": (0.9, 1.1)}'
@@ -65,6 +67,12 @@ def check_randomize(check: Any, name: str) -> None:
         low, high = bounds
         if not row.lo <= low <= high <= row.hi:
             check.fail(name, f"{key} must be a range low <= high in [{row.lo:g}, {row.hi:g}]")
+
+
+def randomized_names(ranges: Mapping[str, Any] | None) -> set[str]:
+    """The conditions the ``randomize`` ranges ``ranges`` draw."""
+    rows = {r.key: r for r in RANDOMIZED}
+    return {rows[key].condition for key in ranges or {}}
 
 
 def randomized_conditions(cfg: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:

@@ -55,8 +55,8 @@ _HEADING, _SPEED, _SOG, _ENERGY = (
 INFO_KEYS = (*INFO_SCALARS, *(f"reward_{name}" for name in REWARD_TERMS))
 # InfoGatherer's vector block per vessel: the simulator's record (RECORD_FIELDS) up to the
 # external force, the reference input and the position, then, only in the block of an env
-# that has conditions (EnvConfig.has_conditions), the rest of the record (the commanded
-# input, the external force's parts) and each condition's entries for the vessel
+# that reports conditions (EnvConfig.reported_conditions), the rest of the record (the
+# commanded input, the external force's parts) and each condition's entries for the vessel
 # (condition_values). An env without conditions copies no column it does not report.
 _BASE = RECORD["ext_r"] + 1  # the record's columns every env reports
 _REF, _POS = _BASE, _BASE + 2
@@ -80,29 +80,41 @@ INFO_VECTOR_SLICES = (
 )
 
 
-def _condition_slices() -> tuple[tuple[str, int, int], ...]:
-    def rest(first: str, last: str) -> tuple[int, int]:
-        return _REST + RECORD[first] - _BASE, _REST + RECORD[last] + 1 - _BASE
+# The rest of the record, each entry with the conditions that make it worth reporting: the
+# commanded input where an actuator condition can act, the external force's parts where a
+# sea-state code or a wind can.
+_ACTUATORS = ("effectiveness", "bias", "saturation", "stuck", "stuck_at", "fault_onset")
+RECORD_EXTRAS = (
+    ("tau_commanded", "cmd_u", "cmd_r", _ACTUATORS),
+    ("wave_force", "wave_u", "wave_r", ("sea_state", "wind")),
+    ("wind_force", "wind_u", "wind_r", ("sea_state", "wind")),
+)
 
-    slices = [
-        ("tau_commanded", *rest("cmd_u", "cmd_r")),
-        ("wave_force", *rest("wave_u", "wave_r")),  # the parts of external_disturbance
-        ("wind_force", *rest("wind_u", "wind_r")),
-    ]
-    at = _CONDITIONS
+
+def _condition_slices() -> dict[str, tuple[str, int, int]]:
+    """Each condition's (info key, first, last + 1) columns of the vector block, by name."""
+    slices, at = {}, _CONDITIONS
     for condition in CONDITIONS:
         width = condition.shape[-1]  # entries per vessel (core.state.condition_values)
-        slices.append((condition.info, at, at + width))
+        slices[condition.name] = (condition.info, at, at + width)
         at += width
-    return tuple(slices)
+    return slices
 
 
 CONDITION_VECTOR_SLICES = _condition_slices()
 
 
-def vector_slices(with_conditions: bool) -> tuple[tuple[str, int, int], ...]:
-    """The vector entries of an env with or without conditions (EnvConfig.has_conditions)."""
-    return INFO_VECTOR_SLICES + (CONDITION_VECTOR_SLICES if with_conditions else ())
+def vector_slices(reported: tuple[str, ...] = ()) -> tuple[tuple[str, int, int], ...]:
+    """The vector entries of an env whose infos report the conditions ``reported``
+    (EnvConfig.reported_conditions): the default ones, the record's extras those conditions
+    call for, and the reported conditions."""
+    extras = [
+        (key, _REST + RECORD[first] - _BASE, _REST + RECORD[last] + 1 - _BASE)
+        for key, first, last, when in RECORD_EXTRAS
+        if set(when) & set(reported)
+    ]
+    named = [CONDITION_VECTOR_SLICES[name] for name in CONDITION_NAMES if name in reported]
+    return (*INFO_VECTOR_SLICES, *extras, *named)
 
 
 _XE, _YE, _PSIT, _FX, _FY = C["x_e"], C["y_e"], C["psi_t"], C["form_x"], C["form_y"]
@@ -158,13 +170,13 @@ class InfoGatherer:
         n_envs: int,
         n_vessels: int,
         custom_keys: tuple[str, ...] = (),
-        with_conditions: bool = True,
+        reported: tuple[str, ...] = CONDITION_NAMES,
     ) -> None:
         # The custom reward terms' entries (usv_envs.terms.custom) follow INFO_KEYS.
         self.keys = (*INFO_KEYS, *custom_keys)
-        self.vector_slices = vector_slices(with_conditions)
+        self.vector_slices = vector_slices(reported)
         self._buf = np.zeros((n_envs, n_vessels, len(self.keys)))
-        width = N_INFO_VECTOR if with_conditions else _CONDITIONS
+        width = N_INFO_VECTOR if reported else _CONDITIONS
         self._vec = np.zeros((n_envs, n_vessels, width))
         self._no_terms = np.zeros((n_envs, n_vessels, len(REWARD_TERMS) + 1))
 
