@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path as FsPath
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from baselines.outputs import made_out_dir
 from usv_envs import TERMINATION_REASONS, FormationVectorEnv, PaperScenario
 from usv_envs.model.conditions import current_velocity, wind_velocity
 
@@ -209,10 +209,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f"usv-envs ladder: cannot create --out {args.out}: {exc}", file=sys.stderr)
+    if not made_out_dir("ladder", args.out):
         return 2
     start = time.perf_counter()
     rungs = ladder()

@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from pathlib import Path as FsPath
 
@@ -16,6 +15,7 @@ import numpy as np
 
 from baselines.figures import save_figures
 from baselines.metrics import finite_or_none, vessel_metrics
+from baselines.outputs import made_out_dir
 from baselines.policies import ReferencePolicy
 from baselines.rollout import Trajectory, rollout
 from usv_envs import EnvConfig, PaperScenario
@@ -212,10 +212,7 @@ def format_table(metrics: dict[str, object]) -> str:
 
 def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     _check(args, parser)
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f"usv-envs reproduce: cannot create --out {args.out}: {exc}", file=sys.stderr)
+    if not made_out_dir("reproduce", args.out):
         return 2
     start = time.perf_counter()
     traj, metrics = run(args)
