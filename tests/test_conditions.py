@@ -164,6 +164,45 @@ def test_faults_start_at_their_onset():
     assert steps[0][0] < 2.0 < steps[-1][0]
 
 
+def test_a_fault_acts_in_its_window_and_an_intermittent_one_in_its_duty():
+    faults = {"usv_1": {"thrust_effectiveness": 0.0, "onset": 1.0, "end": 3.0}}
+    _, steps = _applied_and_commanded(faults, steps=20)
+    for time, tau, cmd in steps:
+        start = time - 0.05  # the record's physics step
+        if 1.0 - 1e-9 <= start < 3.0 - 1e-9:
+            assert tau[0] == 0.0
+        else:
+            np.testing.assert_array_equal(tau, cmd)
+    # On for the first 40 % of every 1 s from the onset: 0.25 s env steps sample it.
+    intermittent = {"usv_1": {"thrust_effectiveness": 0.0, "period": 1.0, "duty": 0.4}}
+    _, steps = _applied_and_commanded(intermittent, steps=40)
+    for time, tau, cmd in steps:
+        phase = (time - 0.05) % 1.0
+        if min(abs(phase - 0.4), phase, 1.0 - phase) < 1e-6:
+            continue  # on an edge, the sum of the steps decides
+        assert (tau[0] == 0.0) == (phase < 0.4) and tau[1] == cmd[1]
+    assert 0 < sum(tau[0] == 0.0 for _, tau, _ in steps) < len(steps)
+
+
+@pytest.mark.parametrize("sync", [0.0, 0.05])
+def test_the_leader_losing_its_thrust_coasts_down_and_spins_out(sync):
+    """docs/model.md#conditions: the reference under a total loss of the leader's thrust."""
+    faults = {"usv_0": {"thrust_effectiveness": 0.0, "onset": 100.0}}
+    env = formation_v0.parallel_env(actuator_faults=faults, sync_gain=sync)
+    env.reset(seed=1)
+    formation = []
+    while env.agents:
+        *_, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+        formation.append(infos["usv_1"]["formation_error"])
+    leader = infos["usv_0"]
+    assert leader["time"] == pytest.approx(195.25, abs=0.5) and leader["speed"] < 0.5
+    assert leader["termination_reason"] == 2 and leader["terminated_by"] == 0  # spin_out
+    if sync:
+        assert max(formation[480:]) < 2.0  # from 120 s on: the followers slow down with it
+    else:
+        assert formation[-1] > 500.0
+
+
 def test_a_halved_actuator_moves_the_hull_as_half_the_command():
     """Full mode: the plant under effectiveness 0.5 and action a is the plant under action a/2
     (the observer, which sees the command, differs; the hull does not)."""

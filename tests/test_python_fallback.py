@@ -16,7 +16,8 @@ import sys, numpy as np
 from usv_envs import FormationVectorEnv, formation_v0
 out = []
 faults = {"usv_2": {"thrust_effectiveness": 0.5, "torque_effectiveness": 0.7},
-          "usv_1": {"thrust_bias": 200.0, "torque_saturation": 0.6, "onset": 0.5}}
+          "usv_1": {"thrust_bias": 200.0, "torque_saturation": 0.6, "onset": 0.5,
+                    "period": 0.4, "duty": 0.5, "end": 3.0}}
 conditions = {"sea_state": 5, "current_speed": 0.7, "current_direction": 100.0,
               "actuator_faults": faults, "wind_speed": 9.0, "wind_direction": 30.0,
               "wind_gusts": {"intensity": 0.2, "time_constant": 4.0},

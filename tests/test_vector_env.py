@@ -19,7 +19,7 @@ CONDITIONS_ON = {
     "actuator_faults": {
         "usv_0": {"thrust_effectiveness": 0.6, "torque_effectiveness": 0.8},
         "usv_1": {"thrust_bias": 300.0, "torque_saturation": 0.5, "onset": 1.0},
-        "usv_2": {"thrust_stuck_at": 3000.0},
+        "usv_2": {"thrust_stuck_at": 3000.0, "period": 0.6, "duty": 0.5, "end": 4.0},
     },
 }
 CONDITIONS = pytest.mark.parametrize("conditions", [{}, CONDITIONS_ON], ids=["default", "on"])

@@ -148,6 +148,33 @@ CONDITIONS = (
         "when a vessel's actuator faults start, into the episode [s] (healthy before)",
         info="fault_onset",
     ),
+    Condition(
+        "fault_end",
+        ("n_vessels", 1),
+        MAX_ONSET,
+        0.0,
+        MAX_ONSET,
+        "when a vessel's actuator faults end, into the episode [s] (healthy from then on)",
+        info="fault_end",
+    ),
+    Condition(
+        "fault_period",
+        ("n_vessels", 1),
+        0.0,
+        0.0,
+        MAX_ONSET,
+        "period of an intermittent fault from its onset [s] (0: acts without a break)",
+        info="fault_period",
+    ),
+    Condition(
+        "fault_duty",
+        ("n_vessels", 1),
+        1.0,
+        0.0,
+        1.0,
+        "share of each period an intermittent fault acts, at the period's start [-]",
+        info="fault_duty",
+    ),
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
 BY_NAME = {c.name: c for c in CONDITIONS}
@@ -163,6 +190,9 @@ FAULT_KEYS = {
     "thrust_stuck_at": ("stuck_at", 0),  # [N]
     "torque_stuck_at": ("stuck_at", 1),  # [N m]
     "onset": ("fault_onset", 0),  # [s]
+    "end": ("fault_end", 0),  # [s]
+    "period": ("fault_period", 0),  # [s]
+    "duty": ("fault_duty", 0),  # [-]
 }
 STUCK_KEYS = ("thrust_stuck_at", "torque_stuck_at")
 
@@ -348,8 +378,9 @@ CONDITION_ARGUMENTS = (
     ConditionArgument(
         "actuator_faults",
         None,
-        "per-vessel actuator faults from `onset` [s]: effectiveness and saturation in [0, 1], "
-        "bias and stuck_at [N, N m] per channel: "
+        "per-vessel actuator faults from `onset` to `end` [s], intermittent with `period` [s] "
+        "and `duty` [-]: effectiveness and saturation in [0, 1], bias and stuck_at [N, N m] "
+        "per channel: "
         '`{"usv_1": {"thrust_effectiveness": 0.5, "torque_stuck_at": 0.0, "onset": 60.0}}`',
         check=_check_faults,
     ),

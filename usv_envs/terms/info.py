@@ -22,7 +22,7 @@ from usv_envs.core.state import (
     conditions_at,
 )
 from usv_envs.jit.boundary import kernel
-from usv_envs.model.conditions import CONDITIONS
+from usv_envs.model.conditions import CONDITIONS, FAULT_KEYS
 from usv_envs.model.control import C
 from usv_envs.model.dynamics import earth_velocity_under
 from usv_envs.terms.tables import REWARD_TERMS
@@ -83,7 +83,7 @@ INFO_VECTOR_SLICES = (
 # The rest of the record, each entry with the conditions that make it worth reporting: the
 # commanded input where an actuator condition can act, the external force's parts where a
 # sea-state code or a wind can.
-_ACTUATORS = ("effectiveness", "bias", "saturation", "stuck", "stuck_at", "fault_onset")
+_ACTUATORS = (*dict.fromkeys(name for name, _ in FAULT_KEYS.values()), "stuck")
 RECORD_EXTRAS = (
     ("tau_commanded", "cmd_u", "cmd_r", _ACTUATORS),
     ("wave_force", "wave_u", "wave_r", ("sea_state", "wind")),
