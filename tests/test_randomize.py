@@ -14,6 +14,7 @@ RANGES = {
     "wind_direction": (-90.0, 90.0),
     "mass_factor": (0.8, 1.25),
     "damping_factor": (0.7, 1.3),
+    "faults": {"probability": 0.5, "onset": (0.0, 2.0), "torque_bias": (-300.0, 300.0)},
 }
 
 
@@ -72,6 +73,26 @@ def test_sub_envs_draw_what_single_envs_seeded_seed_plus_b_draw():
             np.testing.assert_array_equal(batched[k][b], np.stack(list(single.values())))
 
 
+def test_faults_are_drawn_per_vessel_with_their_probability_and_ranges():
+    spec = {"probability": 0.3, "onset": (10.0, 50.0), "thrust_effectiveness": (0.2, 0.8),
+            "torque_stuck_at": (-100.0, 100.0)}  # fmt: skip
+    argument = {"usv_2": {"thrust_bias": 250.0}}
+    env = FormationVectorEnv(400, randomize={"faults": spec}, actuator_faults=argument)
+    env.reset(seed=5)
+    st = env.sim.state
+    faulted = st.stuck[:, :, 1] == 1.0
+    n = faulted.size
+    assert abs(faulted.mean() - 0.3) < 4 * np.sqrt(0.3 * 0.7 / n)
+    eff, onset, at = st.effectiveness[:, :, 0], st.fault_onset[:, :, 0], st.stuck_at[:, :, 1]
+    assert np.all((eff[faulted] >= 0.2) & (eff[faulted] <= 0.8)) and np.all(eff[~faulted] == 1)
+    assert np.all((onset[faulted] >= 10.0) & (onset[faulted] <= 50.0))
+    assert np.all(np.abs(at[faulted]) <= 100.0)
+    # A vessel without a drawn fault keeps the argument's; a drawn one replaces it.
+    np.testing.assert_array_equal(st.bias[:, 2, 0], np.where(faulted[:, 2], 0.0, 250.0))
+    _, infos = env.reset(seed=5)
+    assert {"tau_commanded", "actuator_effectiveness", "actuator_stuck_at"} <= set(infos)
+
+
 def test_a_heavier_hull_accelerates_slower():
     def surge_after(mass):
         env = formation_v0.parallel_env(
@@ -96,6 +117,11 @@ def test_a_heavier_hull_accelerates_slower():
         ({"current_speed": 0.5}, r"must be a range \(low, high\)"),
         ({"mass_factor": (0.1, 1.0)}, r"in \[0.5, 2\]"),
         ({"wind_speed": ("a", 3.0)}, "numbers only"),
+        ({"faults": 0.3}, "faults must be a mapping"),
+        ({"faults": {"onset": (0, 1)}}, "faults needs a probability"),
+        ({"faults": {"probability": 1.5}}, r"probability must be in \[0, 1\]"),
+        ({"faults": {"probability": 0.1, "thrust": (0, 1)}}, "unknown key 'thrust'"),
+        ({"faults": {"probability": 0.1, "duty": (0.5, 2.0)}}, r"duty must be a range"),
     ],
 )
 def test_bad_ranges_are_refused(value, match):

@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from usv_envs.model.conditions import BY_NAME, current_velocity, wind_velocity
+from usv_envs.model.random_faults import check_fault_draws, drawn_fault_names, drawn_faults
 from usv_envs.model.sea_states import MAX_SEA_STATE
 from usv_envs.model.weather import MAX_CURRENT_SPEED, MAX_WIND_SPEED
 
@@ -40,7 +41,8 @@ RANDOMIZED = (
     Randomized("mass_factor", _MASS.low, _MASS.high, "-", "plant_mass"),
     Randomized("damping_factor", _DAMPING.low, _DAMPING.high, "-", "plant_damping"),
 )
-KEYS = tuple(r.key for r in RANDOMIZED)
+KEYS = (*(r.key for r in RANDOMIZED), "faults")  # faults: model/random_faults.py
+_FAULTS = '{"probability": 0.3, "onset": (0, 100), "torque_bias": (-500, 500)}'
 _EXAMPLE = '{"sea_state": (0, 4), "current_speed": (0.0, 1.0), "mass_factor": (0.9, 1.1)}'
 
 
@@ -54,6 +56,9 @@ def check_randomize(check: Any, name: str) -> None:
         check.fail(name, f"must be None or a mapping of ranges, e.g. {_EXAMPLE}")
     rows = {r.key: r for r in RANDOMIZED}
     for key, bounds in value.items():
+        if key == "faults":
+            check_fault_draws(check, name, bounds)
+            continue
         if key not in rows:
             check.fail(name, f"unknown key {check.short_repr(key)}; keys: {list(KEYS)}")
         row = rows[key]
@@ -72,7 +77,8 @@ def check_randomize(check: Any, name: str) -> None:
 def randomized_names(ranges: Mapping[str, Any] | None) -> set[str]:
     """The conditions the ``randomize`` ranges ``ranges`` draw."""
     rows = {r.key: r for r in RANDOMIZED}
-    return {rows[key].condition for key in ranges or {}}
+    names = {rows[key].condition for key in ranges or {} if key in rows}
+    return names | (drawn_fault_names(ranges["faults"]) if "faults" in (ranges or {}) else set())
 
 
 def randomized_conditions(cfg: Any, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -104,6 +110,8 @@ def randomized_conditions(cfg: Any, rng: np.random.Generator) -> dict[str, np.nd
         out["plant_mass"] = np.array([drawn["mass_factor"]])
     if "damping_factor" in drawn:
         out["plant_damping"] = np.array([drawn["damping_factor"]])
+    if "faults" in ranges:  # drawn after the ranges, vessel by vessel
+        out.update(drawn_faults(cfg, ranges["faults"], rng))
     return out
 
 
@@ -118,7 +126,9 @@ def randomize_table() -> str:
         "wind_direction": "`wind` (with the speed)",
         "mass_factor": "`plant_mass`: the true hull's M times it",
         "damping_factor": "`plant_damping`: the true hull's D(nu) times it",
+        "faults": "each vessel's actuator faults, with a probability (below)",
     }
     for r in RANDOMIZED:
         rows.append(f"| `{r.key}` | [{r.lo:g}, {r.hi:g}] | {r.unit} | {sets[r.key]} |")
+    rows.append(f"| `faults` | a mapping, e.g. `{_FAULTS}` | - | {sets['faults']} |")
     return "\n".join(rows) + "\n"
