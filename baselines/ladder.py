@@ -1,6 +1,7 @@
 """``usv-envs ladder``: the reference controller, with and without its observer, on a ladder of
 disturbances: the WMO sea states 0-6, currents up to 1 m/s at 0, 45 and 90 degrees to the
-path and winds up to 15 m/s (docs/reproduction.md#disturbance-ladder).
+path and winds up to 15 m/s (docs/reproduction.md#disturbance-ladder); with ``--faults``,
+with and without coordination under actuator faults (docs/reproduction.md#fault-ladder).
 
 Every rung runs as sub-envs of one batched env per observer setting, on a straight path, and
 reports steady-state errors, the control effort and how many episodes ended early.
@@ -18,30 +19,45 @@ import numpy as np
 
 from baselines.outputs import made_out_dir
 from usv_envs import TERMINATION_REASONS, FormationVectorEnv, PaperScenario
-from usv_envs.model.conditions import current_velocity, wind_velocity
+from usv_envs.model.conditions import current_velocity, faults_of, wind_velocity
 
 HORIZON = 300.0  # [s]
 STEADY_FROM = 150.0  # [s]: the steady-state window is the second half
 
 
 class Rung(NamedTuple):
-    """One disturbance of the ladder: a sea-state code, a current and a wind."""
+    """One disturbance of the ladder: a sea-state code, a current, a wind and actuator
+    faults (``actuator_faults`` entries as (agent, key, value))."""
 
-    group: str  # "sea", "current" or "wind"
+    group: str  # "sea", "current", "wind" or "fault"
     label: str
     sea_state: int = 0
     current_speed: float = 0.0  # [m/s]
     current_angle: float = 0.0  # [deg] to the path (flowing toward)
     wind_speed: float = 0.0  # [m/s]
     wind_from: float = 0.0  # [deg] off the bow of a vessel on the path (0: head wind)
+    faults: tuple[tuple[str, str, float], ...] = ()
 
-    def conditions(self) -> dict[str, Any]:
+    def conditions(self, n_vessels: int) -> dict[str, Any]:
         # The path runs along +x: angles to it are directions measured like psi.
+        spec: dict[str, dict[str, float]] = {}
+        for agent, key, value in self.faults:
+            spec.setdefault(agent, {})[key] = value
         return {
             "sea_state": [float(self.sea_state)],
             "current": current_velocity(self.current_speed, self.current_angle),
             "wind": wind_velocity(self.wind_speed, self.wind_from),
+            **faults_of(spec, n_vessels),
         }
+
+
+# What a ladder compares: the env arguments of each setting of the reference controller.
+SETTINGS = {
+    "observer": {"observer": True},
+    "no observer": {"observer": False},
+    "reference": {},
+    "reference-sync": {"sync_gain": 0.05},
+}
 
 
 def ladder() -> tuple[Rung, ...]:
@@ -61,6 +77,26 @@ def ladder() -> tuple[Rung, ...]:
     return (*seas, *currents, *winds)
 
 
+def fault_ladder() -> tuple[Rung, ...]:
+    """Actuator faults on a follower (usv_1) and on the leader (usv_0), in a calm sea."""
+
+    def rung(label: str, *faults: tuple[str, str, float]) -> Rung:
+        return Rung("fault", label, faults=faults)
+
+    return (
+        *(rung(f"usv_1 thrust effectiveness {e:g}", ("usv_1", "thrust_effectiveness", e))
+          for e in (1.0, 0.8, 0.6, 0.45, 0.3)),
+        *(rung(f"usv_1 torque effectiveness {e:g}", ("usv_1", "torque_effectiveness", e))
+          for e in (0.5, 0.3)),
+        rung("usv_1 torque stuck at 0 from 100 s", ("usv_1", "torque_stuck_at", 0.0),
+             ("usv_1", "onset", 100.0)),
+        rung("usv_1 thrust bias 1 kN", ("usv_1", "thrust_bias", 1000.0)),
+        rung("usv_0 thrust effectiveness 0.6", ("usv_0", "thrust_effectiveness", 0.6)),
+        rung("usv_0 thrust lost from 100 s", ("usv_0", "thrust_effectiveness", 0.0),
+             ("usv_0", "onset", 100.0)),
+    )  # fmt: skip
+
+
 class LadderScenario(PaperScenario):
     """The paper's start and formation on the path argument, sub-env b in ``rungs[b]``."""
 
@@ -70,18 +106,20 @@ class LadderScenario(PaperScenario):
         self.rungs = rungs
 
     def conditions(self, cfg, env_index, rng):
-        return {**super().conditions(cfg, env_index, rng), **self.rungs[env_index].conditions()}
+        rung = self.rungs[env_index]
+        return {**super().conditions(cfg, env_index, rng), **rung.conditions(cfg.n_vessels)}
 
 
-def run(observer: bool, rungs: tuple[Rung, ...], seed: int) -> list[dict[str, Any]]:
-    """Each rung's steady-state metrics with the reference controller (zero residual)."""
+def run(setting: str, rungs: tuple[Rung, ...], seed: int) -> list[dict[str, Any]]:
+    """Each rung's steady-state metrics with the reference controller (zero residual) in
+    ``setting`` (a key of SETTINGS)."""
     env = FormationVectorEnv(
         len(rungs),
         scenario=LadderScenario(rungs),
         path="line",
         sea_state="calm",
-        observer=observer,
         episode_time=HORIZON,
+        **SETTINGS[setting],
     )
     _, infos = env.reset(seed=seed)
     n, steps = len(rungs), env.cfg.cycles
@@ -118,12 +156,13 @@ def run(observer: bool, rungs: tuple[Rung, ...], seed: int) -> list[dict[str, An
             {
                 "rung": rung.label,
                 "group": rung.group,
-                "observer": observer,
+                "setting": setting,
                 "cross_track_rms": float(np.sqrt(sq_cross[b] / samples[b])) if ok else None,
                 "formation_error": float(formation[b] / samples[b]) if ok else None,
                 "effort": float((energy_end[b] - energy_start[b]) / window) if ok else None,
                 "ended": ended[b],
                 **{k: v for k, v in rung._asdict().items() if k not in ("group", "label")},
+                "faults": [list(f) for f in rung.faults],
             }
         )
     return out
@@ -141,26 +180,28 @@ def _final_or_current(infos: dict, done: np.ndarray) -> dict:
     return view
 
 
-def table(results: list[dict[str, Any]]) -> str:
-    """The Markdown table: one row per rung, with and without the observer side by side."""
+def table(
+    results: list[dict[str, Any]], settings: tuple[str, str] = ("observer", "no observer")
+) -> str:
+    """The Markdown table: one row per rung, the two ``settings`` side by side."""
     rows = [
-        "| disturbance | y_e RMS [m] with / without observer | formation error [m] | "
+        f"| disturbance | y_e RMS [m], {settings[0]} / {settings[1]} | formation error [m] | "
         "effort [-] | ended early |",
         "|---|---|---|---|---|",
     ]
-    by_rung: dict[str, dict[bool, dict]] = {}
+    by_rung: dict[str, dict[str, dict]] = {}
     for r in results:
-        by_rung.setdefault(r["rung"], {})[r["observer"]] = r
+        by_rung.setdefault(r["rung"], {})[r["setting"]] = r
 
     def pair(rung, key, fmt):
         cells = []
-        for obs in (True, False):
-            value = rung[obs][key]
+        for setting in settings:
+            value = rung[setting][key]
             cells.append("-" if value is None else format(value, fmt))
         return " / ".join(cells)
 
     for label, rung in by_rung.items():
-        ended = " / ".join(rung[obs]["ended"] or "no" for obs in (True, False))
+        ended = " / ".join(rung[setting]["ended"] or "no" for setting in settings)
         rows.append(
             f"| {label} | {pair(rung, 'cross_track_rms', '.2f')} | "
             f"{pair(rung, 'formation_error', '.2f')} | {pair(rung, 'effort', '.3f')} | {ended} |"
@@ -185,10 +226,10 @@ def plot(results: list[dict[str, Any]], path: FsPath) -> None:
     )  # fmt: skip
     for ax, (group, x_key, x_label, series) in zip(axes, groups, strict=True):
         for name, keep in series:
-            for obs, style in ((True, "-o"), (False, "--x")):
-                rows = [r for r in results if r["group"] == group and r["observer"] == obs]
+            for setting, style in (("observer", "-o"), ("no observer", "--x")):
+                rows = [r for r in results if r["group"] == group and r["setting"] == setting]
                 rows = [r for r in rows if keep(r) and r["cross_track_rms"] is not None]
-                label = f"{'observer' if obs else 'no observer'} {name}".strip()
+                label = f"{setting} {name}".strip()
                 ax.plot([r[x_key] for r in rows], [r["cross_track_rms"] for r in rows], style,
                         label=label, markersize=4)  # fmt: skip
         ax.set_xlabel(x_label)
@@ -206,20 +247,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, help="seed of sub-env 0 (default 1)")
     parser.add_argument("--out", type=FsPath, default=FsPath("results"), help="output folder")
     parser.add_argument("--no-figure", action="store_true", help="write the table only")
+    parser.add_argument(
+        "--faults",
+        action="store_true",
+        help="the fault ladder instead: reference and reference-sync under actuator faults",
+    )
 
 
 def main(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if not made_out_dir("ladder", args.out):
         return 2
     start = time.perf_counter()
-    rungs = ladder()
-    results = run(True, rungs, args.seed) + run(False, rungs, args.seed)
-    (args.out / "ladder.json").write_text(json.dumps(results, indent=2) + "\n")
-    text = table(results)
-    (args.out / "ladder.md").write_text(text)
-    if not args.no_figure:
+    rungs, settings, name = ladder(), ("observer", "no observer"), "ladder"
+    if args.faults:
+        rungs, settings, name = fault_ladder(), ("reference", "reference-sync"), "fault_ladder"
+    results = [r for setting in settings for r in run(setting, rungs, args.seed)]
+    (args.out / f"{name}.json").write_text(json.dumps(results, indent=2) + "\n")
+    text = table(results, settings)
+    (args.out / f"{name}.md").write_text(text)
+    if not args.no_figure and not args.faults:
         plot(results, args.out / "ladder.png")
     print(text, end="")
-    print(f"wrote {args.out / 'ladder.md'} ({len(rungs)} rungs x 2, "
+    print(f"wrote {args.out / (name + '.md')} ({len(rungs)} rungs x 2, "
           f"{time.perf_counter() - start:.1f} s)")  # fmt: skip
     return 0

@@ -26,9 +26,14 @@ def generated_blocks(doc: Path = ENV_DOC) -> dict[str, str]:
     if doc == REPRODUCTION_DOC:
         from baselines import ladder
 
-        rungs = ladder.ladder()
-        results = ladder.run(True, rungs, 1) + ladder.run(False, rungs, 1)
-        return {"ladder-table": ladder.table(results)}
+        rungs, faults = ladder.ladder(), ladder.fault_ladder()
+        results = ladder.run("observer", rungs, 1) + ladder.run("no observer", rungs, 1)
+        settings = ("reference", "reference-sync")
+        fault_results = [r for s in settings for r in ladder.run(s, faults, 1)]
+        return {
+            "ladder-table": ladder.table(results),
+            "fault-ladder-table": ladder.table(fault_results, settings),
+        }
     if doc == MODEL_DOC:
         from usv_envs.model.conditions import conditions_table
         from usv_envs.model.sea_states import sea_states_table

@@ -15,7 +15,7 @@ def results(tmp_path_factory):
     assert (out / "ladder.png").stat().st_size > 10_000
     assert (out / "ladder.md").read_text().startswith("| disturbance |")
     rows = json.loads((out / "ladder.json").read_text())
-    return {(r["rung"], r["observer"]): r for r in rows}
+    return {(r["rung"], r["setting"] == "observer"): r for r in rows}
 
 
 def test_the_observer_removes_the_wind_and_small_seas(results):
@@ -36,3 +36,15 @@ def test_a_cross_current_leaves_an_offset_the_observer_cannot_remove(results):
 
 def test_no_rung_ends_early(results):
     assert all(r["ended"] == "" for r in results.values())
+
+
+def test_the_fault_ladder_shows_what_coordination_buys(tmp_path):
+    assert main(["ladder", "--faults", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "fault_ladder.json").read_text())
+    by = {(r["rung"], r["setting"]): r for r in rows}
+    lost = "usv_0 thrust lost from 100 s"
+    assert by[lost, "reference"]["formation_error"] > 500.0
+    assert by[lost, "reference-sync"]["formation_error"] < 1.0
+    stuck = "usv_1 torque stuck at 0 from 100 s"
+    assert by[stuck, "reference"]["ended"] == by[stuck, "reference-sync"]["ended"] == "spin_out"
+    assert not (tmp_path / "ladder.png").exists()
