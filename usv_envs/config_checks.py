@@ -110,6 +110,21 @@ class Checker:
         if not isinstance(self.value(name), bool):
             self.fail(name, "must be a bool")
 
+    def entry_range(
+        self, name: str, label: str, bounds: Any, lo: float, hi: float, integer: bool = False
+    ) -> None:
+        """``bounds``, the entry ``label`` of the mapping argument ``name``: a range
+        (low, high) of numbers (whole numbers with ``integer``), lo <= low <= high <= hi
+        (:meth:`interval` checks an argument that is itself a range)."""
+        bounds = plain(bounds)
+        if not isinstance(bounds, tuple | list) or len(bounds) != 2:
+            self.fail(name, f"{label} must be a range (low, high)")
+        kinds = int if integer else int | float
+        if any(isinstance(b, bool) or not isinstance(b, kinds) for b in bounds):
+            self.fail(name, f"{label}: {'whole numbers' if integer else 'numbers'} only")
+        if not lo <= bounds[0] <= bounds[1] <= hi:
+            self.fail(name, f"{label} must be a range low <= high in [{lo:g}, {hi:g}]")
+
     def at_most(self, name: str, limit: float, what: str) -> None:
         value = self.value(name)
         if value is not None and value > limit:

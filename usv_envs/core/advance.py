@@ -43,7 +43,7 @@ from usv_envs.core.closed_loop import (
 )
 from usv_envs.core.layout import chunk_bounds
 from usv_envs.core.state import (
-    CONDITION_NAMES,
+    CONDITION_AT,
     DYN,
     KIN,
     N_DYN,
@@ -75,10 +75,8 @@ _WAVE, _WIND = RECORD["wave_u"], RECORD["wind_u"]
 # Entries of the RK4 state vector (core.state.DYN_FIELDS) and of the controller's outputs.
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
 _MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
-# Positions of conditions in condition_views.
-_IN_CONDITIONS = {name: k for k, name in enumerate(CONDITION_NAMES)}
-_C_SEA_STATE, _C_WIND = _IN_CONDITIONS["sea_state"], _IN_CONDITIONS["wind"]
-_C_PLANT_MASS, _C_PLANT_DAMPING = _IN_CONDITIONS["plant_mass"], _IN_CONDITIONS["plant_damping"]
+_C_SEA_STATE, _C_WIND = CONDITION_AT["sea_state"], CONDITION_AT["wind"]  # in condition_views
+_C_PLANT_MASS, _C_PLANT_DAMPING = CONDITION_AT["plant_mass"], CONDITION_AT["plant_damping"]
 _REF_U, _REF_R, _FILT_DOT0, _FILT_DOT1 = C["tau_u"], C["tau_r"], C["filt_dot0"], C["filt_dot1"]
 
 
@@ -91,14 +89,14 @@ _body_state = state_picker(
 
 @inlined
 def _rk4_stages(
-    plant, model, g, dt, y0, yt, k, sea_force, kin, seg_b, nseg_b, ox, oy, b, i, inputs
+    plant, model, g, dt, y0, yt, k, forces, kin, seg_b, nseg_b, ox, oy, b, i, inputs
 ):  # pragma: no cover - compiled
     """The stage derivatives k[0..3] of classical RK4 for vessel i of env b, from y0
     (N_DYN) under the held ``inputs`` (closed_loop.HullInputs); yt is scratch. Returns the
     external force at the step start (stage 0) [N, N, N m].
 
     Stage s starts from y0 + c_s dt k[s - 1] (c = 0, 1/2, 1/2, 1) and sees the external force
-    sampled at t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of sea_force). Stage 0 is at the
+    sampled at t, t + dt/2, t + dt/2, t + dt (rows 0, 1, 1, 2 of forces). Stage 0 is at the
     current state,
     whose geometry the last controller evaluation left in kin (no trigonometry); the others
     turn cos/sin(psi) by their heading increment and evaluate the offset path
@@ -126,8 +124,8 @@ def _rk4_stages(
             geo = StageGeometry(cp, sp, x_d, y_d, cd, sd, sf)
         row = (stage + 1) // 2
         force = derivative(
-            plant, model, g, yt, geo, inputs, (sea_force[row, 0], sea_force[row, 1],
-            sea_force[row, 2]), k, stage,
+            plant, model, g, yt, geo, inputs, (forces[row, 0], forces[row, 1],
+            forces[row, 2]), k, stage,
         )  # fmt: skip
         if stage == 0:
             start_force = force
@@ -175,7 +173,7 @@ def _advance_range(
     (st_eta, st_nu, st_mu, st_theta, st_filt, st_sea, st_time, st_energy, ctrl, kin, record,
      seg, offsets, current_mean, wind_mean, drift) = _body_state(state)  # fmt: skip
     conditions = condition_views(state)
-    work_y, work_k, work_sea = work_views(work, n_envs)
+    work_y, work_k, work_forces = work_views(work, n_envs)
     n = st_eta.shape[1]
     # The arrays the controller evaluation reads and writes (closed_loop.evaluate_env).
     views = (st_eta, st_nu, st_mu, st_theta, st_filt, seg, nseg, offsets, ctrl, kin)
@@ -192,10 +190,10 @@ def _advance_range(
         k = work_k[b]  # (4, N_DYN) stage derivatives
         # (3, 3) the external force at t, t + dt/2, t + dt [N, N, N m]: the waves', plus the
         # wind's held over the step.
-        sea_force = work_sea[b]
+        forces = work_forces[b]
         for r in range(3):
             for j in range(3):
-                sea_force[r, j] = 0.0
+                forces[r, j] = 0.0
         if use_reference:
             # The residual of this call is known: re-evaluate with it (u_dot prediction).
             # use_reference is True here, but a run-time value: with literal flags the
@@ -224,23 +222,21 @@ def _advance_range(
                     (tau_u, tau_r), applied_input(cond, g, st_time[b], tau_u, tau_r), cond
                 )
                 # The external force at t, t + dt/2, t + dt: the waves', then the wind's.
-                sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, sea_force)
+                sea_samples(sea_p, st_sea, noise, b, i, noise_pos[b] + step, forces)
                 y0[_X], y0[_Y], y0[_PSI] = st_eta[b, i, 0], st_eta[b, i, 1], st_eta[b, i, 2]
                 y0[_U], y0[_V], y0[_R] = st_nu[b, i, 0], st_nu[b, i, 1], st_nu[b, i, 2]
                 y0[_MU0], y0[_MU1], y0[_MU2] = st_mu[b, i, 0], st_mu[b, i, 1], st_mu[b, i, 2]
                 y0[_THETA] = st_theta[b, i]
-                wave = (sea_force[0, 0], sea_force[0, 1], sea_force[0, 2])
+                wave = (forces[0, 0], forces[0, 1], forces[0, 2])
                 wind = (0.0, 0.0, 0.0)
                 if windy:
                     if not sea_p.enabled:  # no waves: the rows hold the last vessel's wind
                         for r in range(3):
                             for j in range(3):
-                                sea_force[r, j] = 0.0
-                    wind = held_wind(
-                        wp, cond, y0, kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], sea_force
-                    )
+                                forces[r, j] = 0.0
+                    wind = held_wind(wp, cond, y0, kin[b, i, _COS_PSI], kin[b, i, _SIN_PSI], forces)
                 force = _rk4_stages(
-                    hull, model, g, dt, y0, yt, k, sea_force, kin, seg_b, nseg[b], ox, oy,
+                    hull, model, g, dt, y0, yt, k, forces, kin, seg_b, nseg[b], ox, oy,
                     b, i, inputs,
                 )  # fmt: skip
                 if last:  # records of the call's last physics step, at its start

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from usv_envs.core.state import CONDITION_NAMES, DYN, KIN, NOISE_AT
+from usv_envs.core.state import CONDITION_AT, DYN, KIN, NOISE_AT
 from usv_envs.jit.boundary import inlined
 from usv_envs.model.control import C, reference_control
 from usv_envs.model.dynamics import body_acceleration, earth_velocity_under
@@ -27,7 +27,7 @@ from usv_envs.model.wind import wind_force
 
 FORM_X, FORM_Y, THETA_DOT = C["form_x"], C["form_y"], C["theta_dot"]
 _SEA_NOISE, _WEATHER_NOISE = NOISE_AT["sea"], NOISE_AT["weather"]
-_CURRENT, _WIND = CONDITION_NAMES.index("current"), CONDITION_NAMES.index("wind")
+_CURRENT, _WIND = CONDITION_AT["current"], CONDITION_AT["wind"]  # in condition_views
 _X, _Y, _PSI, _U, _V, _R = DYN["x"], DYN["y"], DYN["psi"], DYN["u"], DYN["v"], DYN["r"]
 _MU0, _MU1, _MU2, _THETA = DYN["mu0"], DYN["mu1"], DYN["mu2"], DYN["theta"]
 _COS_PSI, _SIN_PSI, _X_D, _Y_D = KIN["cos_psi"], KIN["sin_psi"], KIN["x_d"], KIN["y_d"]
@@ -167,20 +167,20 @@ class HullInputs(NamedTuple):
 @inlined
 def external_force(y, geo, samples):  # pragma: no cover - compiled
     """The external force on the hull at an RK4 stage [N, N, N m]: the sum of the force laws
-    of docs/model.md#external-forces, as :func:`force_samples` sampled them for the stage's
-    time (``samples``). Each law is a function of the state ``y`` (DYN_FIELDS), the
-    :class:`StageGeometry` ``geo``, the vessel's conditions and its own record; a law of the
-    stage's own state is evaluated here."""
+    of docs/model.md#external-forces, as the kernel sampled them for the stage's time
+    (``samples``: the waves by :func:`sea_samples`, the wind by :func:`held_wind`). Each law
+    is a function of the state ``y`` (DYN_FIELDS), the :class:`StageGeometry` ``geo``, the
+    vessel's conditions and its own record; a law that must follow the stage's own state is
+    a term added here."""
     return samples
 
 
 @inlined
-def derivative(plant, model, g, y, geo, inputs, sea_force, k, stage):  # pragma: no cover
+def derivative(plant, model, g, y, geo, inputs, forces, k, stage):  # pragma: no cover
     """Time derivative of the integrated vessel states y (core.state.DYN_FIELDS) into
     k[stage], at the stage's :class:`StageGeometry` ``geo``, under the :class:`HullInputs`
-    ``inputs`` and the external forces ``sea_force`` (u, v, r) [N, N, N m] sampled for the
-    stage's time (:func:`force_samples`). Returns the stage's external force
-    (:func:`external_force`) [N, N, N m].
+    ``inputs`` and the external force ``forces`` (u, v, r) [N, N, N m] sampled for the
+    stage's time. Returns the stage's external force (:func:`external_force`) [N, N, N m].
 
     The observer integrates the commanded input, the hull feels the applied one. u, v are
     velocities through the water: the hull's damping and Coriolis forces act on them, and
@@ -192,7 +192,7 @@ def derivative(plant, model, g, y, geo, inputs, sea_force, k, stage):  # pragma:
     cp, sp, cd, sd = geo.cos_psi, geo.sin_psi, geo.cos_chi_d, geo.sin_chi_d
     tau, applied = inputs.commanded, inputs.applied
     u, v, r = y[_U], y[_V], y[_R]
-    te = external_force(y, geo, sea_force)
+    te = external_force(y, geo, forces)
     du, dv, dr = body_acceleration(plant, u, v, r, applied[0], applied[1], te[0], te[1], te[2])
     m0, m1, m2 = observer_rate(model, g, y[_MU0], y[_MU1], y[_MU2], u, v, r, tau[0], tau[1])
     x_e = cd * (y[_X] - geo.x_d) + sd * (y[_Y] - geo.y_d)  # eq. (4)
@@ -212,14 +212,14 @@ def derivative(plant, model, g, y, geo, inputs, sea_force, k, stage):  # pragma:
 
 
 @inlined
-def sea_samples(sea_p, sea, noise, b, i, row, sea_force):  # pragma: no cover - compiled
+def sea_samples(sea_p, sea, noise, b, i, row, forces):  # pragma: no cover - compiled
     """The waves' force (model/sea.py::wave_force) at t, t + dt/2, t + dt into the rows of
-    ``sea_force`` [N, N, N m]; advance the filters sea[b, i] by dt with the unit normals of
+    ``forces`` [N, N, N m]; advance the filters sea[b, i] by dt with the unit normals of
     noise row ``row`` of env b (its ``sea`` block, core.state.NOISE_BLOCKS). Nothing when
     the sea is off (the rows stay zero)."""
     if not sea_p.enabled:
         return
-    sea_force[0, 0], sea_force[0, 1], sea_force[0, 2] = wave_force(
+    forces[0, 0], forces[0, 1], forces[0, 2] = wave_force(
         sea_p, sea[b, i, 0, 1], sea[b, i, 1, 1], sea[b, i, 2, 1]
     )
     for half in range(2):
@@ -228,7 +228,7 @@ def sea_samples(sea_p, sea, noise, b, i, row, sea_force):  # pragma: no cover - 
             e0 = noise[b, row, i, k]
             e1 = noise[b, row, i, k + 1]
             sea_advance(sea, b, i, j, sea_p.phi, sea_p.chol, sea_p.sqrt_q[j], e0, e1)
-        sea_force[half + 1, 0], sea_force[half + 1, 1], sea_force[half + 1, 2] = wave_force(
+        forces[half + 1, 0], forces[half + 1, 1], forces[half + 1, 2] = wave_force(
             sea_p, sea[b, i, 0, 1], sea[b, i, 1, 1], sea[b, i, 2, 1]
         )
 

@@ -234,6 +234,7 @@ def state_picker(*names: str):
 
 
 condition_views = state_picker(*CONDITION_NAMES)  # the conditions' views, for conditions_at
+CONDITION_AT = {name: k for k, name in enumerate(CONDITION_NAMES)}  # positions in them
 
 
 _SimStateFields = NamedTuple(
@@ -297,7 +298,7 @@ class SimState(_SimStateFields):
 WORK_BLOCKS = (
     Block("y", (_B, 2, N_DYN), "RK4 start and stage states"),
     Block("k", (_B, 4, N_DYN), "RK4 stage derivatives"),
-    Block("sea_force", (_B, 3, 3), "the waves' force at t, t + dt/2, t + dt [N, N, N m]"),
+    Block("forces", (_B, 3, 3), "the external force sampled at t, t + dt/2, t + dt [N, N, N m]"),
 )
 work_views = views_function(
     "work_views", WORK_BLOCKS, (_B,), "The kernel's scratch (WORK_BLOCKS) as views of work."

@@ -75,8 +75,8 @@ class EnvConfig:
         "(docs/model.md#sea-states)",
     )
     sea_scale: float = _arg(1.0, "amplitude factor on the whole sea disturbance")
-    # The arguments that set conditions (current_speed, current_direction, actuator_faults):
-    # one per row of model/conditions.py::CONDITION_ARGUMENTS.
+    # The arguments that set conditions (current_speed, current_direction, wind_speed,
+    # wind_direction, actuator_faults): one per row of model/conditions.py::CONDITION_ARGUMENTS.
     for _row in CONDITION_ARGUMENTS:
         __annotations__[_row.name] = (
             type(_row.default).__name__ if _row.default is not None else "Any"

@@ -39,17 +39,8 @@ def check_fault_draws(check: Any, name: str, spec: Any) -> None:
         if key not in FAULT_KEYS:
             keys = ["probability", *FAULT_KEYS]
             check.fail(name, f"faults: unknown key {check.short_repr(key)}; keys: {keys}")
-        bounds = check.plain(bounds)
-        if not isinstance(bounds, tuple | list) or len(bounds) != 2:
-            check.fail(name, f"faults: {key} must be a range (low, high)")
-        if any(isinstance(b, bool) or not isinstance(b, int | float) for b in bounds):
-            check.fail(name, f"faults: {key}: numbers only")
         row = BY_NAME[FAULT_KEYS[key][0]]
-        low, high = bounds
-        if not row.low <= low <= high <= row.high:
-            check.fail(
-                name, f"faults: {key} must be a range low <= high in [{row.low:g}, {row.high:g}]"
-            )
+        check.entry_range(name, f"faults: {key}", bounds, row.low, row.high)
 
 
 def drawn_fault_names(spec: Mapping[str, Any]) -> set[str]:

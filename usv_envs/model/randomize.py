@@ -62,16 +62,7 @@ def check_randomize(check: Any, name: str) -> None:
         if key not in rows:
             check.fail(name, f"unknown key {check.short_repr(key)}; keys: {list(KEYS)}")
         row = rows[key]
-        bounds = check.plain(bounds)
-        if not isinstance(bounds, tuple | list) or len(bounds) != 2:
-            check.fail(name, f"{key} must be a range (low, high)")
-        for number in bounds:
-            kinds = int if row.integer else int | float
-            if isinstance(number, bool) or not isinstance(number, kinds):
-                check.fail(name, f"{key}: {'whole numbers' if row.integer else 'numbers'} only")
-        low, high = bounds
-        if not row.lo <= low <= high <= row.hi:
-            check.fail(name, f"{key} must be a range low <= high in [{row.lo:g}, {row.hi:g}]")
+        check.entry_range(name, key, bounds, row.lo, row.hi, row.integer)
 
 
 def randomized_names(ranges: Mapping[str, Any] | None) -> set[str]:
